@@ -1,0 +1,93 @@
+"""What the renderer draws, as arrays: the static character model and one frame of the scene.
+
+The character model comes from the skeleton and the physics body (mgcore.body): one cylinder per body bone with the
+body's radius, one sphere per joint. The renderer never computes motion; it draws the joint positions it is given.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+LEFT, CENTRE, RIGHT = -1, 0, 1
+SIDE_COLORS = {LEFT: (0.25, 0.50, 0.92), CENTRE: (0.82, 0.80, 0.76), RIGHT: (0.92, 0.42, 0.22)}
+BLEND_TINT = np.array([1.0, 0.85, 0.15])
+COM_COLOR = (1.0, 0.9, 0.1, 1.0)
+P_COLOR = (0.15, 0.85, 0.35, 1.0)     # linear momentum arrow
+L_COLOR = (0.85, 0.25, 0.85, 1.0)     # angular momentum arrow
+TRAIL_COLOR = (0.15, 0.35, 0.75, 1.0)
+MARKER_COLOR = (1.0, 0.55, 0.0, 1.0)
+
+_LEFT_RE = re.compile(r"(^|[^A-Za-z])(l|L)([A-Z_]|$)|^L[a-z]?[A-Z]|_L(_|$)|\.L$")
+_RIGHT_RE = re.compile(r"(^|[^A-Za-z])(r|R)([A-Z_]|$)|^R[a-z]?[A-Z]|_R(_|$)|\.R$")
+
+
+def joint_sides(names) -> np.ndarray:
+    """[J] int: LEFT, CENTRE or RIGHT from joint names ("LeftArm", "lShldr", "L_Hip", "Hand.L"...)."""
+    sides = np.zeros(len(names), np.int64)
+    for j, name in enumerate(names):
+        low = name.lower()
+        if "left" in low or _LEFT_RE.search(name):
+            sides[j] = LEFT
+        elif "right" in low or _RIGHT_RE.search(name):
+            sides[j] = RIGHT
+    return sides
+
+
+@dataclass(frozen=True)
+class CharacterModel:
+    """Static drawing data of one skeleton: bones as (parent joint, child joint, radius), joints as spheres."""
+
+    parents: np.ndarray          # [J] int64, -1 for the root
+    bone_parent: np.ndarray      # [B] int64 joint index
+    bone_child: np.ndarray       # [B] int64 joint index
+    bone_radius_m: np.ndarray    # [B] float
+    joint_radius_m: np.ndarray   # [J] float
+    bone_color: np.ndarray       # [B, 3] float, by body side
+    joint_color: np.ndarray      # [J, 3]
+
+    @staticmethod
+    def from_arrays(names, parents, bone_parent, bone_child, bone_radius_m) -> CharacterModel:
+        parents = np.asarray(parents, np.int64)
+        bone_parent = np.asarray(bone_parent, np.int64)
+        bone_child = np.asarray(bone_child, np.int64)
+        radius = np.asarray(bone_radius_m, float)
+        n_joints = len(parents)
+        # A joint sphere is as thick as the thinnest bone it joins, so limbs read as capsules.
+        joint_r = np.full(n_joints, np.inf)
+        np.minimum.at(joint_r, bone_parent, radius)
+        np.minimum.at(joint_r, bone_child, radius)
+        joint_r = np.where(np.isfinite(joint_r), joint_r * 1.08, 0.03)
+        sides = joint_sides(names)
+        palette = np.array([SIDE_COLORS[LEFT], SIDE_COLORS[CENTRE], SIDE_COLORS[RIGHT]])
+        return CharacterModel(parents, bone_parent, bone_child, radius, joint_r,
+                              palette[sides[bone_child] + 1], palette[sides + 1])
+
+    @staticmethod
+    def from_body(skeleton, body) -> CharacterModel:
+        """From an mgcore.bvh.Skeleton and an mgcore.body.Body."""
+        return CharacterModel.from_arrays(skeleton.names, skeleton.parents, body.parent_joint, body.child_joint,
+                                          body.radius_m)
+
+    @staticmethod
+    def from_skeleton(names, parents, radius_m: float = 0.04) -> CharacterModel:
+        """Every parent-child link as a bone of one radius: for scenes without a body model (renderer tests)."""
+        parents = np.asarray(parents, np.int64)
+        child = np.flatnonzero(parents >= 0)
+        return CharacterModel.from_arrays(names, parents, parents[child], child, np.full(len(child), radius_m))
+
+
+@dataclass
+class SceneFrame:
+    """One frame to draw. Positions in metres, world frame, y up."""
+
+    joint_pos_m: np.ndarray                   # [J, 3]
+    blend_weight: float = 0.0                 # 0..1: how strongly to tint the body (a transition blend is playing)
+    com_m: np.ndarray | None = None           # [3] centre-of-mass marker, None hides it
+    arrow_origin_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))   # [A, 3]
+    arrow_vector_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))   # [A, 3], already scaled
+    arrow_color: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))      # [A, 4]
+    trail_m: np.ndarray | None = None         # [T, 3] root trail points (drawn on the ground)
+    markers_m: np.ndarray | None = None       # [M, 3] transition markers (drawn on the ground)
