@@ -29,7 +29,7 @@ def add_data_args(parser: argparse.ArgumentParser, *, optional_dir: bool = True)
                         help="metres per file unit, overriding the detection from rest-pose height")
     parser.add_argument("--group", type=int, default=None,
                         help="skeleton group id (default: the group with the most frames)")
-    parser.add_argument("--body", choices=("male", "female", "average"), default="male",
+    parser.add_argument("--body", choices=("male", "female", "average"), default="male", nargs="?", const="male",
                         help="Plagenhoef 1983 segment table (default male)")
     parser.add_argument("--mass", type=float, default=75.0, help="total body mass in kg (default 75)")
 
@@ -61,7 +61,8 @@ def load(args: argparse.Namespace, *, quiet: bool = False):
         for err in result.errors:
             print(f"skipped {err}", file=sys.stderr)
     if not result.groups:
-        raise CLIError(f"{path}: no loadable BVH clip" + (f" ({len(result.errors)} bad files)" if result.errors else ""))
+        bad = f" ({len(result.errors)} bad files)" if result.errors else ""
+        raise CLIError(f"{path}: no loadable BVH clip{bad}")
     return result
 
 

@@ -1,0 +1,5 @@
+import sys
+
+from mgcore.cli import main
+
+sys.exit(main())

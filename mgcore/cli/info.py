@@ -1,0 +1,101 @@
+"""`mg info DIR`: what was loaded — clips, skeleton groups, units, speeds, momenta and the physics body."""
+
+from __future__ import annotations
+
+import argparse
+
+from mgcore.cli.common import add_data_args, load, print_json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("info", help="list clips, skeleton groups, units, speed and momentum, and the body",
+                       description="Load a BVH folder and list, per clip: frames, frame rates, duration, skeleton "
+                       "group, unit scale, height, mean root speed and mean |p| and |L|; per group: joints and clips; "
+                       "and the physics body (total mass and segments).")
+    add_data_args(p)
+    p.add_argument("--json", action="store_true", help="print JSON (keys: clips, groups, body, errors)")
+    p.set_defaults(func=run)
+
+
+def collect(args: argparse.Namespace) -> dict:
+    import numpy as np
+
+    from mgcore.body import body_table, build_body, compute_momentum
+
+    result = load(args, quiet=True)
+    clips, groups, bodies = [], [], []
+    for g in result.groups:
+        body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
+        mom = compute_momentum(g, body)
+        speed = g.mean_root_speed_m_s()
+        p_norm = np.linalg.norm(mom.linear, axis=1)
+        l_norm = np.linalg.norm(mom.angular, axis=1)
+        for c in range(g.n_clips):
+            sl = g.clip_slice(c)
+            clips.append({
+                "name": g.clip_names[c],
+                "file": g.clip_files[c],
+                "frames": int(sl.stop - sl.start),
+                "native_frames": int(g.native_frames[c]),
+                "fps": g.fps,
+                "native_fps": round(float(g.native_fps[c]), 4),
+                "duration_s": round((sl.stop - sl.start - 1) / g.fps, 4),
+                "group": g.id,
+                "scale_to_m": float(g.scale_to_m[c]),
+                "height_m": round(float(g.height_m[c]), 4),
+                "mean_speed_m_s": round(float(speed[c]), 4),
+                "mean_linear_momentum": round(float(p_norm[sl].mean()), 4),
+                "mean_angular_momentum": round(float(l_norm[sl].mean()), 4),
+            })
+        joints = [n for n, end in zip(g.skeleton.names, g.skeleton.is_end_site) if not end]
+        groups.append({"id": g.id, "joints": joints, "clips": list(g.clip_names), "frames": g.n_frames,
+                       "bones": body.n_bones, "warnings": g.warnings})
+        bodies.append(body_table(body, g.skeleton))
+    return {
+        "root": result.root,
+        "clips": clips,
+        "groups": groups,
+        "body": {"mass_kg": args.mass, "table": args.body,
+                 "segments": bodies[0] if len(bodies) == 1 else {str(g["id"]): b for g, b in zip(groups, bodies)}},
+        "errors": [{"file": e.path, "message": e.message} for e in result.errors],
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    info = collect(args)
+    if args.json:
+        print_json(info)
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    if not console.is_terminal:
+        console = Console(width=200)  # piped output: don't truncate columns to 80 characters
+    t = Table(title=f"clips in {info['root']}", title_justify="left")
+    for col in ("clip", "group", "frames", "fps (native)", "s", "m/unit", "height m", "speed m/s", "|p| kg·m/s",
+                "|L| kg·m²/s"):
+        t.add_column(col, justify="left" if col == "clip" else "right")
+    for c in info["clips"]:
+        t.add_row(c["name"], str(c["group"]), str(c["frames"]), f"{c['fps']:g} ({c['native_fps']:g})",
+                  f"{c['duration_s']:.2f}", f"{c['scale_to_m']:g}", f"{c['height_m']:.2f}",
+                  f"{c['mean_speed_m_s']:.2f}", f"{c['mean_linear_momentum']:.1f}", f"{c['mean_angular_momentum']:.2f}")
+    console.print(t)
+    for g in info["groups"]:
+        console.print(f"group {g['id']}: {len(g['clips'])} clips, {g['frames']} frames, {len(g['joints'])} joints, "
+                      f"{g['bones']} bones: {', '.join(g['joints'])}")
+        for w in g["warnings"]:
+            console.print(f"  warning: {w}", markup=False)
+    console.print(f"body: {info['body']['mass_kg']:g} kg, Plagenhoef 1983 {info['body']['table']} table")
+    if True:  # the body is short: always list each bone's segment, mass, length and radius
+        segs = info["body"]["segments"]
+        for gid, rows in (segs.items() if isinstance(segs, dict) else [("", segs)]):
+            bt = Table(title=f"body segments {('group ' + gid) if gid else ''}", title_justify="left")
+            for col in rows[0] if rows else ():
+                bt.add_column(str(col))
+            for r in rows:
+                bt.add_row(*[f"{v:.4f}" if isinstance(v, float) else str(v) for v in r.values()])
+            console.print(bt)
+    for e in info["errors"]:
+        console.print(f"skipped {e['message']}", markup=False, style="red")
+    return 0
