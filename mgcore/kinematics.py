@@ -145,13 +145,14 @@ def resample(
     Frame f of the output is at time f/dst_fps; the last output frame is at or before the last input frame.
     """
     n_src = root_pos_m.shape[0]
-    if n_src < 2 or abs(src_fps - dst_fps) < 1e-9 * dst_fps:
+    if n_src < 2 or abs(src_fps - dst_fps) < 1e-6 * dst_fps:  # rates equal up to a Frame Time's printed digits
         return root_pos_m.copy(), local_quat.copy()
     duration_s = (n_src - 1) / src_fps
-    n_dst = int(np.floor(duration_s * dst_fps + 1e-6)) + 1
+    # 1e-3 frame of slack: a Frame Time printed with few digits must not drop the last frame.
+    n_dst = int(np.floor(duration_s * dst_fps + 1e-3)) + 1
     u = np.arange(n_dst) / dst_fps * src_fps  # fractional source frame index
     i0 = np.minimum(np.floor(u).astype(np.int64), n_src - 2)
-    frac = u - i0
+    frac = np.clip(u - i0, 0.0, 1.0)
     root = root_pos_m[i0] * (1.0 - frac[:, None]) + root_pos_m[i0 + 1] * frac[:, None]
     quat = slerp(local_quat[i0], local_quat[i0 + 1], frac[:, None])
     return root, quat

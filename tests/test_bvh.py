@@ -146,3 +146,12 @@ def test_forward_kinematics_of_parsed_tiny_file():
     np.testing.assert_allclose(group.world_pos_m[0, 1], [0.1, 0.45, 0.0], atol=1e-12)
     pos, _ = forward_kinematics(group.skeleton.parents, group.skeleton.offsets, group.local_quat, group.root_pos_m)
     np.testing.assert_allclose(pos, group.world_pos_m)
+
+
+def test_reload_at_the_written_rate_keeps_every_frame(shared_bvh, tmp_path):
+    group = load_motions(shared_bvh / "games105" / "walk_and_turn_left.bvh", fps=30).groups[0]
+    out = tmp_path / "w.bvh"
+    write_bvh(out, group.skeleton, group.root_pos_m, group.local_quat, group.dt_s)
+    again = load_motions(out, fps=30).groups[0]
+    assert again.n_frames == group.n_frames
+    assert np.abs(again.world_pos_m - group.world_pos_m).max() < 1e-5
