@@ -22,9 +22,10 @@ matrices on column vectors):
 
 Segment classification (`classify_bones`) works on the joint names (CMU, GAMES-105, Mixamo, LAFAN, CMU ASF,
 Unreal-like), mostly by the distal joint: a bone ending at an elbow is an upper arm, at a wrist/hand a forearm, at a
-knee a thigh, at an ankle/foot a shank; a bone leaving an ankle/foot is a foot, leaving a wrist/hand a hand. Spine
-bones whose names do not say which trunk part they are (Spine, Spine1, Chest...) are split by where their midpoint
-lies along the root→neck chain: below 20 % pelvis, below 50 % abdomen, above thorax (our estimate of Plagenhoef's
+knee a thigh, at an ankle/foot a shank; a bone leaving an ankle/foot is a foot, leaving a wrist/hand a hand. A spine
+bone whose proximal joint names its trunk part (lowerback, Chest, torso, pelvis) takes it; the others (Spine,
+Spine1...) are placed by where their midpoint lies along the chain from the trunk base (the joint the hip bones
+leave) to the neck: below 20 % pelvis, below 50 % abdomen, above thorax (our estimate of Plagenhoef's
 hip–iliac crest–xiphoid–C7 boundaries).
 """
 
@@ -39,9 +40,9 @@ from scipy.spatial.transform import Rotation
 # --- Anthropometric constants (all from /work/shared/reference/METHOD.md §3) --------------------------------------
 
 # Plagenhoef et al. 1983 segment mass, % of total body mass, per segment (limbs: per side). "average" is the mean of
-# the male and female columns (head+neck 8.23 is METHOD.md's own average). Male sums to 100.0, female to 100.22
-# (METHOD.md notes the female trunk parts exceed its 45.00 trunk); each table is renormalised over the segments a
-# skeleton has, so only the ratios matter.
+# the male and female columns (head+neck 8.23 is METHOD.md's own average). With both sides the male column sums to
+# 99.98, the female to 100.22 (METHOD.md: its trunk parts exceed its 45.00 trunk), the average to 100.10; each table is
+# renormalised over the segments a skeleton has, so only the ratios matter.
 PLAGENHOEF_MASS_PCT: dict[str, dict[str, float]] = {
     "male": {"head_neck": 8.26, "thorax": 20.10, "abdomen": 13.06, "pelvis": 13.66, "upper_arm": 3.25,
              "forearm": 1.87, "hand": 0.65, "thigh": 10.50, "shank": 4.75, "foot": 1.43},
@@ -85,7 +86,7 @@ SEGMENT_FALLBACK = {"hand": "forearm", "forearm": "upper_arm", "upper_arm": "tho
                     "shank": "thigh", "thigh": "pelvis", "pelvis": "abdomen", "abdomen": "thorax",
                     "thorax": "abdomen", "head_neck": "thorax"}
 
-TRUNK_PELVIS_END = 0.20  # fraction of the root→neck chain length below which a spine bone is pelvis
+TRUNK_PELVIS_END = 0.20  # fraction of the trunk base→neck chain length below which a spine bone is pelvis
 TRUNK_ABDOMEN_END = 0.50  # ... and below which it is abdomen (thorax above)
 
 MIN_BONE_LENGTH_M = 1e-6  # shorter bones are zero-length: no mass, no radius
@@ -288,7 +289,7 @@ def _classify_one(pname: str, cname: str, child_is_end: bool) -> str | None:
     if _is_ankle(p):
         return "foot"
     if c and _is_hip(c):
-        return "pelvis"  # root → hip joint
+        return "_hip"  # root/pelvis → hip joint: the lateral part of the pelvis
     if _is_head(p) or _is_neck(p) or (c and _is_head(c)):
         return "head_neck"
     if _is_collar(p):
@@ -302,6 +303,22 @@ def _classify_one(pname: str, cname: str, child_is_end: bool) -> str | None:
             return "upper_arm"
         if _is_hip(p):
             return "thigh"
+    part = _trunk_part(p)
+    if part is not None:
+        return "_spine:" + part  # a spine bone whose proximal joint names its trunk part
+    return None
+
+
+# Trunk part named by a spine bone's proximal joint ("lowerback" → abdomen); "spine", "hips", "root" say nothing.
+_TRUNK_WORDS = (("pelvis", "pelvis"), ("lowerback", "abdomen"), ("abdomen", "abdomen"), ("lumbar", "abdomen"),
+                ("waist", "abdomen"), ("belly", "abdomen"), ("upperback", "thorax"), ("thorax", "thorax"),
+                ("chest", "thorax"), ("torso", "thorax"), ("ribcage", "thorax"))
+
+
+def _trunk_part(k: str) -> str | None:
+    for word, part in _TRUNK_WORDS:
+        if word in k:
+            return part
     return None
 
 
@@ -312,36 +329,53 @@ def _side_of(pname: str, cname: str, child_is_end: bool) -> str:
 
 def classify_bones(skeleton) -> tuple[list[str], list[str]]:
     """(segment, side) of each bone (one per non-root joint, in joint order). Segments are KNOWN_SEGMENTS or
-    UNKNOWN_SEGMENTS names; sides "L", "R" or ""."""
+    UNKNOWN_SEGMENTS names; sides "L", "R" or "".
+
+    Spine bones are those above the trunk base (the joint the hip bones leave: Hips, RootJoint, pelvis), in a chain
+    of bones not otherwise classified. One whose proximal joint names its part (lowerback, Chest, torso, pelvis) takes
+    that part; the others (Spine, Spine1, ...) are placed by their midpoint along the base→neck chain."""
     names, parents = skeleton.names, np.asarray(skeleton.parents)
+    n_j = len(names)
     is_end = np.asarray(skeleton.is_end_site, dtype=bool)
-    offsets = np.asarray(skeleton.offsets, dtype=np.float64)
-    length = np.linalg.norm(offsets, axis=1)
-    bones = [j for j in range(len(names)) if parents[j] >= 0]
-    seg_of_joint: dict[int, str | None] = {}  # segment of the bone ending at joint j
-    segments, sides = [], []
-    for j in bones:
-        p = int(parents[j])
-        s = _classify_one(names[p], names[j], bool(is_end[j]))
-        if s is None:
-            # A possible spine bone: only if it hangs off the root or another spine bone.
-            s = "trunk" if parents[p] < 0 or seg_of_joint.get(p) == "trunk" else "other"
-        seg_of_joint[j] = s
-        segments.append(s)
-        sides.append(_side_of(names[p], names[j], bool(is_end[j])))
-    # Spine bones: by the position of their midpoint along the root→neck chain.
-    depth = np.zeros(len(names))
-    for j in range(len(names)):
+    length = np.linalg.norm(np.asarray(skeleton.offsets, dtype=np.float64), axis=1)
+    bones = [j for j in range(n_j) if parents[j] >= 0]
+    raw = [_classify_one(names[parents[j]], names[j], bool(is_end[j])) for j in bones]
+    sides = [_side_of(names[parents[j]], names[j], bool(is_end[j])) for j in bones]
+    depth, level = np.zeros(n_j), np.zeros(n_j, dtype=np.int64)
+    for j in range(n_j):
         if parents[j] >= 0:
-            depth[j] = depth[parents[j]] + length[j]
-    trunk = [b for b, s in enumerate(segments) if s == "trunk"]
-    if trunk:
-        top = max(depth[bones[b]] for b in trunk)
-        for b in trunk:
+            depth[j], level[j] = depth[parents[j]] + length[j], level[parents[j]] + 1
+    roots = np.flatnonzero(parents < 0)
+    hip_parents = [int(parents[j]) for b, j in enumerate(bones) if raw[b] == "_hip"]
+    base = min(hip_parents, key=lambda k: level[k]) if hip_parents else int(roots[0])
+    below_base = set()  # the base and its ancestors: bones ending there (e.g. a floor "root" → pelvis) are no body part
+    k = base
+    while k >= 0:
+        below_base.add(k)
+        k = int(parents[k])
+
+    segments: list[str] = []
+    spine_joint: set[int] = {base}  # joints reached through spine bones from the base
+    for b, j in enumerate(bones):
+        p, s = int(parents[j]), raw[b]
+        if s == "_hip":
+            s = "pelvis"
+        elif s is None or s.startswith("_spine:"):
+            if j in below_base or p not in spine_joint:
+                s = "other" if s is None else s[len("_spine:"):]
+            else:
+                spine_joint.add(j)
+                s = "_trunk" if s is None else s
+        segments.append(s)
+    spine = [b for b, j in enumerate(bones) if j in spine_joint]
+    top = max((depth[bones[b]] - depth[base] for b in spine), default=0.0)
+    for b in spine:
+        if segments[b] == "_trunk":
             j = bones[b]
-            frac = (depth[parents[j]] + 0.5 * length[j]) / top if top > 0 else 1.0
+            frac = (depth[parents[j]] - depth[base] + 0.5 * length[j]) / top if top > 0 else 1.0
             segments[b] = "pelvis" if frac < TRUNK_PELVIS_END else "abdomen" if frac < TRUNK_ABDOMEN_END else "thorax"
-            sides[b] = ""
+        elif segments[b].startswith("_spine:"):
+            segments[b] = segments[b][len("_spine:"):]
     for b, s in enumerate(segments):
         if s in TRUNK_SEGMENTS:
             sides[b] = ""
@@ -366,6 +400,21 @@ def _z_to(directions: np.ndarray) -> np.ndarray:
     unit = np.where(s[:, None] > 1e-12, axis / np.maximum(s, 1e-300)[:, None], np.array([1.0, 0.0, 0.0]))
     out[ok] = Rotation.from_rotvec(unit * angle[:, None]).as_matrix()
     return out
+
+
+def _absorb_rounding(mass: np.ndarray, total: float) -> None:
+    """Nudge the heaviest bones (in place) so that `mass.sum()` is exactly `total`: first the residue itself, then ulp
+    steps, trying lighter bones (finer ulps) when a step jumps over the total."""
+    order = np.argsort(-mass)
+    mass[order[0]] += total - mass.sum()
+    for b in order[: min(len(order), 6)]:
+        if mass[b] == 0.0:
+            break
+        for _ in range(32):
+            residue = total - mass.sum()
+            if residue == 0.0:
+                return
+            mass[b] = np.nextafter(mass[b], np.inf if residue > 0 else -np.inf)
 
 
 def build_body(skeleton, mass_kg: float = 75.0, table: str = "male") -> Body:
@@ -444,7 +493,7 @@ def build_body(skeleton, mass_kg: float = 75.0, table: str = "male") -> Body:
     else:  # every bone has zero length: equal shares (degenerate, but the masses must still sum to the total)
         mass[:] = mass_kg / n_b
     mass *= mass_kg / mass.sum()
-    mass[np.argmax(mass)] += mass_kg - mass.sum()  # rounding residue, so the sum is the total
+    _absorb_rounding(mass, mass_kg)
 
     com_table = PLAGENHOEF_COM_FRACTION[table]
     com = np.full(n_b, 0.5)
@@ -466,7 +515,8 @@ def build_body(skeleton, mass_kg: float = 75.0, table: str = "male") -> Body:
     inertia[:, 2, 2] = 0.5 * mass * radius**2
 
     return Body(
-        parent_joint=parent, child_joint=child, bone_names=[f"{names[p]}->{names[c]}" for p, c in zip(parent, child)],
+        parent_joint=parent, child_joint=child,
+        bone_names=[f"{names[p]}->{names[c]}" for p, c in zip(parent, child, strict=True)],
         segment=segments, side=sides, mass_kg=mass, length_m=length, radius_m=radius, com_fraction=com,
         density_kg_m3=density, inertia_local=inertia, bone_rest_rot=_z_to(offsets[child]),
         total_mass_kg=float(mass_kg), table=table, n_joints=len(names),
@@ -525,13 +575,14 @@ def _difference_frames(clip_ranges: np.ndarray, n_frames: int, method: str) -> t
 
 
 def world_angular_velocity(world_rot: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt_s: float) -> np.ndarray:
-    """World angular velocity `[F, K, 3]` (rad/s) of rotations `[F, K, 3, 3]`: log(R_hi R_loᵀ)^∨ / ((hi − lo) Δt)."""
-    n_f, n_k = world_rot.shape[:2]
+    """World angular velocity `[F, ..., 3]` (rad/s) of rotations `[F, ..., 3, 3]`: log(R_hi R_loᵀ)^∨ / ((hi − lo) Δt)
+    (zero where hi == lo). Note the order: log(R_lo R_hiᵀ) would give −ω (METHOD.md §2)."""
     rel = world_rot[hi] @ np.swapaxes(world_rot[lo], -1, -2)
-    rotvec = Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec().reshape(n_f, n_k, 3)
+    lead = rel.shape[:-2]
+    rotvec = Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec().reshape(*lead, 3)
     steps = (hi - lo).astype(np.float64)
     scale = np.divide(1.0, steps * dt_s, out=np.zeros_like(steps), where=steps > 0)
-    return rotvec * scale[:, None, None]
+    return rotvec * scale.reshape(-1, *([1] * (rotvec.ndim - 1)))
 
 
 def compute_momentum(group, body: Body, method: str = "central") -> Momentum:
@@ -541,6 +592,8 @@ def compute_momentum(group, body: Body, method: str = "central") -> Momentum:
     method="central": central differences (one-sided at clip ends), L about the whole-body COM including the orbital
     term Σ m_i (c_i − c) × (v_i − v_c). method="report": the report's variant, backward differences and
     L = Σ R_i I_i R_iᵀ ω_i (each bone about its own COM).
+
+    Vectorised over frames; the loops run over bones and joints, so memory stays O(F) beyond the inputs.
     """
     if method not in ("central", "report"):
         raise ValueError(f"unknown momentum method {method!r}; expected 'central' or 'report'")
@@ -552,25 +605,36 @@ def compute_momentum(group, body: Body, method: str = "central") -> Momentum:
     dt = float(group.dt_s)
     lo, hi = _difference_frames(group.clip_ranges, n_f, method)
     steps = (hi - lo).astype(np.float64)
-    inv_dt = np.divide(1.0, steps * dt, out=np.zeros_like(steps), where=steps > 0)
+    inv_dt = np.divide(1.0, steps * dt, out=np.zeros_like(steps), where=steps > 0)[:, None]
 
-    m = body.mass_kg
-    total = m.sum()
-    f = body.com_fraction[None, :, None]
-    xp, xc = pos[:, body.parent_joint], pos[:, body.child_joint]
-    c_i = xp + f * (xc - xp)  # [F, B, 3] bone COMs
-    v_i = (c_i[hi] - c_i[lo]) * inv_dt[:, None, None]
-    com = np.einsum("b,fbk->fk", m, c_i) / total
-    linear = np.einsum("b,fbk->fk", m, v_i)
+    # Moments about a moving reference point (the root) keep the numbers small; the identity
+    # Σ m_i (c_i − c) × (v_i − v_c) = Σ m_i (c_i − x_ref) × v_i − M (c − x_ref) × v_c holds for any x_ref.
+    ref = pos[:, 0]
+    total = float(body.mass_kg.sum())
+    first_moment = np.zeros((n_f, 3))  # Σ m (c_i − ref)
+    linear = np.zeros((n_f, 3))  # Σ m v_i
+    orbital = np.zeros((n_f, 3))  # Σ m (c_i − ref) × v_i
+    spin = np.zeros((n_f, 3))  # Σ R_i I_i R_iᵀ ω_i
+    omega: dict[int, np.ndarray] = {}  # world ω of each joint frame that carries a bone
+    for b in range(body.n_bones):
+        m = body.mass_kg[b]
+        if m == 0.0:
+            continue
+        p, c, f = body.parent_joint[b], body.child_joint[b], body.com_fraction[b]
+        c_i = pos[:, p] + f * (pos[:, c] - pos[:, p])
+        v_i = (c_i[hi] - c_i[lo]) * inv_dt
+        d = c_i - ref
+        first_moment += m * d
+        linear += m * v_i
+        orbital += m * np.cross(d, v_i)
+        if p not in omega:
+            omega[p] = world_angular_velocity(rot[:, p], lo, hi, dt)  # each bone turns with its proximal frame
+        r_b = rot[:, p] @ body.bone_rest_rot[b]  # [F, 3, 3] cylinder axes → world
+        w_local = np.einsum("fji,fj->fi", r_b, omega[p])  # R_bᵀ ω
+        spin += np.einsum("fij,fj->fi", r_b, w_local @ body.inertia_local[b].T)
+    com_rel = first_moment / total
     com_vel = linear / total
-
-    # Spin: each bone turns with its proximal joint's frame; ω only for the joints that carry bones.
-    carriers, carrier_of_bone = np.unique(body.parent_joint, return_inverse=True)
-    omega = world_angular_velocity(rot[:, carriers], lo, hi, dt)[:, carrier_of_bone]  # [F, B, 3]
-    r_b = rot[:, body.parent_joint] @ body.bone_rest_rot  # [F, B, 3, 3] cylinder axes → world
-    w_local = np.einsum("fbji,fbj->fbi", r_b, omega)  # R_bᵀ ω
-    l_local = np.einsum("bij,fbj->fbi", body.inertia_local, w_local)
-    angular = np.einsum("fbij,fbj->fi", r_b, l_local)
+    angular = spin
     if method == "central":
-        angular += np.einsum("b,fbk->fk", m, np.cross(c_i - com[:, None], v_i - com_vel[:, None]))
-    return Momentum(com_m=com, com_vel_m_s=com_vel, linear=linear, angular=angular, method=method)
+        angular = spin + orbital - total * np.cross(com_rel, com_vel)
+    return Momentum(com_m=ref + com_rel, com_vel_m_s=com_vel, linear=linear, angular=angular, method=method)
