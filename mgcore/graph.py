@@ -108,6 +108,11 @@ class MotionGraph:
     def is_empty(self) -> bool:
         return self.n_nodes == 0
 
+    @property
+    def mean_D(self) -> float | None:
+        """Mean D over the graph's transitions (None without transitions)."""
+        return self._stats["mean_D"]
+
     def stats(self) -> dict:
         """Graph statistics (key names in the module docstring); plain Python scalars, JSON-ready."""
         out = dict(self._stats)
@@ -231,13 +236,18 @@ def _d_stats(d: np.ndarray) -> tuple[float | None, float | None]:
     return float(d.mean()), float(d.max())
 
 
-def select_candidates(db, mode: str, pc: float, lin: float, ang: float):
-    """The candidate table of `mode` and the indices of the candidates that pass its thresholds."""
+def check_thresholds(mode: str, pc: float, lin: float, ang: float) -> None:
+    """ValueError unless `mode` is known and every threshold is a finite number ≥ 0."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     for name, value in (("pc", pc), ("lin", lin), ("ang", ang)):
         if not np.isfinite(value) or value < 0:
             raise ValueError(f"threshold {name} must be a finite number >= 0, got {value}")
+
+
+def select_candidates(db, mode: str, pc: float, lin: float, ang: float):
+    """The candidate table of `mode` and the indices of the candidates that pass its thresholds."""
+    check_thresholds(mode, pc, lin, ang)
     table = db.candidates["momentum" if mode == "momentum" else "pointcloud"]
     if mode == "pointcloud":
         mask = table.D <= pc
@@ -314,7 +324,9 @@ def _assemble(group, window: int, mode: str, thresholds: dict, table, sel: np.nd
         adj = sp.csr_matrix((np.ones(rows.shape[0], dtype=np.int8), (rows, cols)), shape=(n_nodes0, n_nodes0))
         _, labels = connected_components(adj, directed=True, connection="strong")
         sizes = np.bincount(labels)
-        big = int(np.argmax(sizes))
+        best = np.flatnonzero(sizes == sizes.max())
+        # Ties: the component that holds the earliest node (nodes are sorted by clip and frame).
+        big = int(best[0]) if best.shape[0] == 1 else int(labels[np.argmax(np.isin(labels, best))])
         if sizes[big] > 1:
             keep_node = labels == big
         else:  # only singletons: a node with a self-loop is still a cycle
@@ -418,8 +430,7 @@ def naive_reference_graph(db, group, mode: str, pc: float, lin: float, ang: floa
             g.add_edge(u, v, kind="segment")
     for u, v, attrs in trans:
         g.add_edge(u, v, kind="transition", **attrs)
-    comps = list(nx.strongly_connected_components(g))
-    best = max(comps, key=len) if comps else set()
-    if len(best) == 1 and not any(g.has_edge(n, n) for n in best):
-        best = set()
+    comps = [c for c in nx.strongly_connected_components(g) if len(c) > 1 or any(g.has_edge(n, n) for n in c)]
+    # The largest; ties go to the component holding the earliest node, as in build_graph.
+    best = min(comps, key=lambda c: (-len(c), min(c))) if comps else set()
     return g.subgraph(best).copy()
