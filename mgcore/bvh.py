@@ -417,6 +417,7 @@ def _atomic_write_text(path: Path, text: str) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
             f.write(text)
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600; an export is a normal, shareable file
         os.replace(tmp, path)
     except BaseException:
         try:
