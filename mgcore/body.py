@@ -540,6 +540,25 @@ def body_table(body: Body, skeleton=None) -> list[dict]:
     return rows
 
 
+# Segment lengths as fractions of stature (Drillis & Contini 1966, as drawn in Winter's "Biomechanics and Motor
+# Control of Human Movement"): thigh 0.245 H, shank 0.246 H. Legs are the most reliably captured chain; head End Sites
+# sit anywhere inside the skull, so joint extent understates stature by 5-15 %.
+THIGH_PLUS_SHANK_OF_STATURE = 0.245 + 0.246
+
+
+def estimate_stature_m(body: Body) -> float | None:
+    """Standing height (m) from thigh + shank length (mean over the sides present), or None without recognised legs.
+    A segment split over several bones (twist bones) counts with its whole length."""
+    segments, sides = np.array(body.segment), np.array(body.side)
+    leg = 0.0
+    for seg in ("thigh", "shank"):
+        here = segments == seg
+        if not here.any():
+            return None
+        leg += body.length_m[here].sum() / len(set(sides[here]))
+    return float(leg / THIGH_PLUS_SHANK_OF_STATURE)
+
+
 def joint_weights(body: Body, skeleton=None) -> np.ndarray:
     """Per-joint mass `[J]` (kg) for `--weights mass`: each bone's mass goes to its proximal joint, so End Sites get
     zero; sums to the total mass."""

@@ -665,3 +665,13 @@ def test_walking_linear_momentum_matches_mass_times_root_speed(games105_30fps):
         checked += 1
     assert checked >= 4
     assert np.all(np.isfinite(mo.angular))
+
+
+def test_stature_from_leg_length_matches_a_known_figure_and_real_clips(cmu131_30fps, games105_30fps):
+    from mgcore.body import estimate_stature_m
+    from mgcore.synth import build_skeleton
+
+    # The synthetic figure is built 1.75 m tall: the Drillis–Contini leg ratio must recover it.
+    assert estimate_stature_m(build_body(build_skeleton())) == pytest.approx(1.75, abs=0.03)
+    for group in (cmu131_30fps, games105_30fps):
+        assert 1.6 <= estimate_stature_m(build_body(group.skeleton)) <= 1.8

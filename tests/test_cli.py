@@ -58,6 +58,10 @@ def test_info_json_on_real_data(shared_bvh):
     assert len(info["groups"]) == 2 and all({"id", "joints", "clips"} <= set(g) for g in info["groups"])
     assert info["body"]["mass_kg"] == 75.0 and info["body"]["segments"]
     assert info["errors"] == []
+    # cmu131 is in CMU units (0.056444 m): it must come out an adult's height, games105 in metres as is.
+    for c in info["clips"]:
+        assert 1.6 <= c["height_m"] <= 1.8, c
+        assert c["scale_to_m"] == (0.056444 if c["name"].startswith("cmu131") else 1.0)
     # A walking clip: mean |p| is within 10% of mass × mean root horizontal speed.
     walk = next(c for c in info["clips"] if c["name"] == "games105/walkF")
     assert walk["mean_linear_momentum"] == pytest.approx(75.0 * walk["mean_speed_m_s"], rel=0.10)

@@ -20,13 +20,14 @@ def register(sub) -> None:
 def collect(args: argparse.Namespace) -> dict:
     import numpy as np
 
-    from mgcore.body import body_table, build_body, compute_momentum
+    from mgcore.body import body_table, build_body, compute_momentum, estimate_stature_m
 
     result = load(args, quiet=True)
     clips, groups, bodies = [], [], []
     for g in result.groups:
         body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
         mom = compute_momentum(g, body)
+        stature = estimate_stature_m(body)
         speed = g.mean_root_speed_m_s()
         p_norm = np.linalg.norm(mom.linear, axis=1)
         l_norm = np.linalg.norm(mom.angular, axis=1)
@@ -42,7 +43,9 @@ def collect(args: argparse.Namespace) -> dict:
                 "duration_s": round((sl.stop - sl.start - 1) / g.fps, 4),
                 "group": g.id,
                 "scale_to_m": float(g.scale_to_m[c]),
-                "height_m": round(float(g.height_m[c]), 4),
+                # Stature from leg length (Drillis & Contini); the posed joint extent when no legs are recognised.
+                "height_m": round(stature if stature is not None else float(g.height_m[c]), 4),
+                "joint_extent_m": round(float(g.height_m[c]), 4),
                 "mean_speed_m_s": round(float(speed[c]), 4),
                 "mean_linear_momentum": round(float(p_norm[sl].mean()), 4),
                 "mean_angular_momentum": round(float(l_norm[sl].mean()), 4),
