@@ -44,8 +44,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 MODES = ("pointcloud", "momentum", "hybrid")
 
@@ -321,6 +319,9 @@ def _assemble(group, window: int, mode: str, thresholds: dict, table, sel: np.nd
     cols = np.concatenate([seg_dst, t_dst])
     keep_node = np.zeros(n_nodes0, dtype=bool)
     if rows.shape[0]:
+        import scipy.sparse as sp  # here, not at import: `mg --help` must not pay for scipy.sparse
+        from scipy.sparse.csgraph import connected_components
+
         adj = sp.csr_matrix((np.ones(rows.shape[0], dtype=np.int8), (rows, cols)), shape=(n_nodes0, n_nodes0))
         _, labels = connected_components(adj, directed=True, connection="strong")
         sizes = np.bincount(labels)

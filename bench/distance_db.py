@@ -1,0 +1,286 @@
+"""Benchmark of the distance database (issue #3). One run prints, on ../shared/data/bvh/cmu131 at its native 120 fps:
+
+1. mg's cold wall time and pairs/s for the whole database (no cache, default window 40 frames);
+2. a naive per-pair reference (Python loop calling the per-pair numpy distance) on a random sample, extrapolated,
+   and the ratio;
+3. this machine's limits measured in the same run (float32 matmul GFLOP/s, large-copy bandwidth, first-touch write
+   bandwidth) and which one bounds mg, with the fraction reached;
+4. peak RSS of the cmu131 build (its own subprocess) and of a synthetic ≥ 50,000-frame build (clips concatenated,
+   candidates only, 2 GB budget);
+5. mg's time on the 6 GAMES-105 clips at 30 fps (fairmotion's motion graph: 11–20 s on them).
+
+    python bench/distance_db.py [--data DIR] [--synthetic-frames 50000] [--skip-synthetic] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+DEFAULT_DATA = ROOT.parent / "shared" / "data" / "bvh"
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+
+
+def load_group(path, fps):
+    from mgcore.body import build_body, compute_momentum
+    from mgcore.dataset import load_motions
+
+    t0 = time.perf_counter()
+    g = load_motions(path, fps=fps).groups[0]
+    t1 = time.perf_counter()
+    mom = compute_momentum(g, build_body(g.skeleton))
+    return g, mom, t1 - t0, time.perf_counter() - t1
+
+
+def warm_jit():
+    """Load (or compile, the first time ever) the numba kernels; numba caches them on disk."""
+    from mgcore.distance import build_from_arrays
+
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(0)
+    pos = rng.normal(size=(64, 4, 3))
+    build_from_arrays(pos, np.ones(4), [[0, 64]], 4, pos[:, 0], pos[:, 1])
+    build_from_arrays(pos, np.ones(4), [[0, 64]], 4, pos[:, 0], pos[:, 1], dense=False, block=16)
+    return time.perf_counter() - t0
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Cases run in their own process (clean peak RSS)
+
+
+def case_cmu131(data: Path) -> dict:
+    from mgcore.cache import load_or_build
+    from mgcore.distance import build_database
+
+    g, mom, load_s, mom_s = load_group(data / "cmu131", 0)
+    jit_s = warm_jit()
+    rss_before = peak_rss_mb()
+    times, cpu = [], []
+    db = None
+    for _ in range(3):  # cold each time: a fresh database, nothing cached; best of 3 on a shared machine
+        db = None
+        c0, t0 = time.process_time(), time.perf_counter()
+        db = build_database(g, mom)
+        times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        _, info = load_or_build([g], cache_dir=tmp, momenta=[mom])
+        cold_cached_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        _, info2 = load_or_build([g], cache_dir=tmp)
+        warm_s = time.perf_counter() - t0
+    return {"frames": g.n_frames, "fps": g.fps, "window": db.window, "pairs": db.n_pairs, "mode": db.mode,
+            "build_s": min(times), "build_s_all": times, "build_cpu_s": cpu[int(np.argmin(times))],
+            "pairs_per_s": db.n_pairs / min(times),
+            "candidates": {k: len(t) for k, t in db.candidates.items()},
+            "load_s": load_s, "momentum_s": mom_s, "jit_s": jit_s,
+            "build_and_save_s": cold_cached_s, "cached_load_s": warm_s, "cached": info2["cached"],
+            "rss_before_build_mb": rss_before, "peak_rss_mb": peak_rss_mb()}
+
+
+def case_synthetic(data: Path, frames: int) -> dict:
+    from mgcore.distance import build_from_arrays, default_window, plan_blocks
+
+    g, mom, _, _ = load_group(data / "cmu131", 30)
+    reps = -(-frames // g.n_frames)
+    pos = g.world_pos_m[:, g.joint_mask]
+    n = reps * g.n_frames
+    big_pos = np.concatenate([pos] * reps)
+    lengths = np.tile(g.clip_ranges[:, 1] - g.clip_ranges[:, 0], reps)
+    stops = np.cumsum(lengths)
+    ranges = np.stack([stops - lengths, stops], axis=1)
+    k = default_window(g.fps)
+    budget = 2e9
+    dense, block = plan_blocks(n, k, budget)
+    warm_jit()
+    t0 = time.perf_counter()
+    db = build_from_arrays(big_pos, np.ones(pos.shape[1]), ranges, k, np.concatenate([mom.linear] * reps),
+                           np.concatenate([mom.angular] * reps), max_memory_bytes=budget)
+    seconds = time.perf_counter() - t0
+    return {"frames": n, "clips": int(len(lengths)), "fps": g.fps, "window": k, "pairs": n * n, "mode": db.mode,
+            "block": block, "budget_bytes": budget, "seconds": seconds, "pairs_per_s": n * n / seconds,
+            "candidates": {kk: len(t) for kk, t in db.candidates.items()}, "peak_rss_mb": peak_rss_mb()}
+
+
+def run_case(args_list: list[str]) -> dict:
+    out = subprocess.run([sys.executable, __file__, *args_list], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Naive reference and machine limits (in the parent process)
+
+
+def naive_per_pair(data: Path, sample: int) -> dict:
+    """A Python loop over pairs calling the per-pair numpy distance (mgcore.distance.pair_distance)."""
+    from mgcore.distance import default_window, pair_distance
+
+    g, mom, _, _ = load_group(data / "cmu131", 0)
+    pos = g.world_pos_m[:, g.joint_mask]
+    w = np.ones(pos.shape[1])
+    k = default_window(g.fps)
+    rng = np.random.default_rng(0)
+    pairs = rng.integers(0, g.n_frames, size=(sample, 2))
+    t0 = time.perf_counter()
+    n_valid = 0
+    for i, j in pairs:
+        n_valid += pair_distance(pos, w, g.clip_ranges, k, mom.linear, mom.angular, int(i), int(j)) is not None
+    per_pair = (time.perf_counter() - t0) / sample
+    return {"sample": sample, "valid_in_sample": n_valid, "s_per_pair": per_pair,
+            "extrapolated_s": per_pair * g.n_frames ** 2, "pairs": g.n_frames ** 2}
+
+
+def machine_limits() -> dict:
+    def best(f, n=3):
+        ts = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            f()
+            ts.append(time.perf_counter() - t0)
+        return min(ts)
+
+    m = 2048
+    a = np.random.default_rng(0).random((m, m), dtype=np.float32)
+    b = np.random.default_rng(1).random((m, m), dtype=np.float32)
+    c = a @ b
+    t32 = best(lambda: np.matmul(a, b, out=c))
+    a64, b64 = a.astype(np.float64), b.astype(np.float64)
+    c64 = a64 @ b64
+    t64 = best(lambda: np.matmul(a64, b64, out=c64))
+    nbytes = 512 * 2**20
+    src = np.ones(nbytes // 8)
+    dst = np.zeros_like(src)  # pre-touched
+    tcopy = best(lambda: np.copyto(dst, src))
+    dst = None
+
+    def fresh():
+        x = np.empty(nbytes // 2 // 4, np.float32)  # 256 MiB never touched
+        x.fill(1.0)
+
+    tfresh = best(fresh)
+    # The same in a brand-new process: pages the VM never handed out before are much slower to fault in.
+    code = ("import numpy as np, time; t = time.perf_counter(); x = np.empty(2**26, np.float32); x.fill(1.0); "
+            "print(time.perf_counter() - t)")
+    tnew = min(float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                    check=True).stdout) for _ in range(3))
+    return {"threads": os.cpu_count(), "load_avg": os.getloadavg(),
+            "matmul_f32_gflops": 2 * m**3 / t32 / 1e9, "matmul_f64_gflops": 2 * m**3 / t64 / 1e9,
+            "copy_gb_s": 2 * nbytes / tcopy / 1e9, "first_touch_write_gb_s": (nbytes // 2) / tfresh / 1e9,
+            "new_process_first_touch_gb_s": 2**28 / tnew / 1e9}
+
+
+def games105(data: Path) -> dict:
+    from mgcore.distance import build_database
+
+    warm_jit()
+    t0 = time.perf_counter()
+    g, mom, load_s, mom_s = load_group(data / "games105", 30)
+    t1 = time.perf_counter()
+    db = build_database(g, mom)
+    t2 = time.perf_counter()
+    return {"clips": g.n_clips, "frames": g.n_frames, "fps": g.fps, "pairs": db.n_pairs, "load_s": load_s,
+            "momentum_s": mom_s, "build_s": t2 - t1, "total_s": t2 - t0,
+            "candidates": {k: len(t) for k, t in db.candidates.items()}}
+
+
+def analyse(cmu: dict, lim: dict) -> dict:
+    """Which limit bounds mg: the work it does, against the machine's measured rates."""
+    n, k, p = cmu["frames"], cmu["window"], 31
+    pairs = cmu["pairs"]
+    # Three float64 Gram products per row block: K = 2P+2, 2P+2, P+1; the blocks overhang by k−1 frames.
+    gemm_flops = 2.0 * (n + k) * (n + k) * (2 * (2 * p + 2) + (p + 1))
+    dense_bytes = 24.0 * pairs  # six float32 fields, first touch
+    gram_bytes = 2 * 24.0 * (n + k) * (n + k)  # written by BLAS, read by the kernel (float64 ×3)
+    t = cmu["build_s"]
+    t_flops = gemm_flops / (lim["matmul_f64_gflops"] * 1e9)
+    t_touch = dense_bytes / (lim["first_touch_write_gb_s"] * 1e9)
+    t_copy = (dense_bytes + gram_bytes) / (lim["copy_gb_s"] * 1e9)
+    bound = max(("matmul (f64 Gram products)", t_flops), ("first-touch writes of the dense output", t_touch),
+                ("memory traffic at copy bandwidth", t_copy), key=lambda x: x[1])
+    return {"gemm_gflop": gemm_flops / 1e9, "min_s_at_f64_matmul": t_flops, "min_s_first_touch": t_touch,
+            "min_s_copy_bandwidth": t_copy, "bound": bound[0], "fraction_of_bound": bound[1] / t,
+            "cpu_per_pair_ns": cmu["build_cpu_s"] / pairs * 1e9,
+            "achieved_gflops": gemm_flops / t / 1e9, "achieved_gb_s": (dense_bytes + gram_bytes) / t / 1e9}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    ap.add_argument("--synthetic-frames", type=int, default=50_000)
+    ap.add_argument("--skip-synthetic", action="store_true")
+    ap.add_argument("--naive-sample", type=int, default=1000)
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--case", choices=("cmu131", "synthetic"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.case == "cmu131":
+        print(json.dumps(case_cmu131(args.data)))
+        return 0
+    if args.case == "synthetic":
+        print(json.dumps(case_synthetic(args.data, args.synthetic_frames)))
+        return 0
+    if not (args.data / "cmu131").is_dir():
+        print(f"no data at {args.data}", file=sys.stderr)
+        return 2
+    res = {"cmu131": run_case(["--case", "cmu131", "--data", str(args.data)])}
+    res["naive"] = naive_per_pair(args.data, args.naive_sample)
+    res["limits"] = machine_limits()
+    res["analysis"] = analyse(res["cmu131"], res["limits"])
+    res["games105"] = games105(args.data)
+    if not args.skip_synthetic:
+        res["synthetic"] = run_case(["--case", "synthetic", "--data", str(args.data),
+                                     "--synthetic-frames", str(args.synthetic_frames)])
+    if args.json:
+        print(json.dumps(res, indent=1))
+        return 0
+    c, nv, lim, an, gm = res["cmu131"], res["naive"], res["limits"], res["analysis"], res["games105"]
+    print(f"machine: {lim['threads']} cores, load average {', '.join(f'{x:.1f}' for x in lim['load_avg'])}")
+    print(f"1. cmu131 at {c['fps']:.0f} fps: {c['frames']} frames, {c['pairs']:,} ordered pairs, window {c['window']}, "
+          f"{c['mode']}: cold build {c['build_s']:.3f} s (best of {[round(x, 3) for x in c['build_s_all']]}), "
+          f"{c['pairs_per_s'] / 1e6:.1f} M pairs/s; candidates {c['candidates']}")
+    print(f"   (not in the build: load {c['load_s']:.2f} s, momentum {c['momentum_s']:.2f} s, numba cache load "
+          f"{c['jit_s']:.2f} s; build + save to an empty cache {c['build_and_save_s']:.2f} s, "
+          f"then a cached load {c['cached_load_s']:.2f} s)")
+    ratio = nv["extrapolated_s"] / c["build_s"]
+    print(f"2. naive per-pair loop: {nv['s_per_pair'] * 1e6:.1f} us/pair on {nv['sample']} random pairs → "
+          f"{nv['extrapolated_s']:.0f} s for all pairs; mg is {ratio:,.0f}x faster")
+    print(f"3. limits: float32 matmul {lim['matmul_f32_gflops']:.1f} GFLOP/s (float64 {lim['matmul_f64_gflops']:.1f}), "
+          f"copy {lim['copy_gb_s']:.2f} GB/s, first-touch writes {lim['first_touch_write_gb_s']:.2f} GB/s "
+          f"({lim['new_process_first_touch_gb_s']:.2f} GB/s in a new process: the first build of a process pays it "
+          f"for its {24 * c['pairs'] / 1e6:.0f} MB of dense output)")
+    print(f"   mg's floors: Gram products {an['gemm_gflop']:.1f} GFLOP → {an['min_s_at_f64_matmul']:.3f} s; dense "
+          f"output first touch {an['min_s_first_touch']:.3f} s; all traffic at copy bandwidth "
+          f"{an['min_s_copy_bandwidth']:.3f} s")
+    print(f"   the largest of these floors: {an['bound']}; mg runs at {an['fraction_of_bound']:.0%} of that speed "
+          f"({an['achieved_gflops']:.1f} GFLOP/s, {an['achieved_gb_s']:.2f} GB/s): neither limit binds, the time "
+          f"goes to the fused per-pair arithmetic ({an['cpu_per_pair_ns']:.0f} ns CPU per pair, "
+          f"{c['build_cpu_s']:.2f} s CPU for {c['build_s']:.2f} s wall)")
+    print(f"4. peak RSS, cmu131 build: {c['peak_rss_mb']:.0f} MB (before the build: {c['rss_before_build_mb']:.0f} MB)")
+    if "synthetic" in res:
+        s = res["synthetic"]
+        print(f"   synthetic: {s['frames']:,} frames ({s['clips']} clips at {s['fps']:.0f} fps), {s['pairs']:,} pairs, "
+              f"{s['mode']}, budget {s['budget_bytes'] / 1e9:.1f} GB: {s['seconds']:.1f} s "
+              f"({s['pairs_per_s'] / 1e6:.1f} M pairs/s), peak RSS {s['peak_rss_mb']:.0f} MB, "
+              f"candidates {s['candidates']}")
+    print(f"5. GAMES-105, {gm['clips']} clips, {gm['frames']} frames at {gm['fps']:.0f} fps: "
+          f"build {gm['build_s']:.3f} s, with load and momentum {gm['total_s']:.2f} s "
+          "(fairmotion's motion graph: 11-20 s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
