@@ -28,6 +28,9 @@ class ImGuiRenderer:
         self.ibo = ctx.buffer(reserve=1 << 16, dynamic=True)
         self._make_vao()
         self.textures: dict[int, object] = {}   # GL name -> moderngl.Texture
+        # At framebuffer scale 1 ImGui's glyphs land on whole pixels: nearest sampling looks the same and costs
+        # llvmpipe a quarter of the texel fetches (the panels are the largest blended area of a frame).
+        self._filter = ctx.NEAREST
         io = imgui.get_io()
         io.backend_flags |= imgui.BackendFlags_.renderer_has_textures
         # No renderer_has_vtx_offset: moderngl has no base-vertex draw, and with 32-bit indices ImGui never needs
@@ -46,7 +49,7 @@ class ImGuiRenderer:
             status = tex.status
             if status == imgui.ImTextureStatus.want_create:
                 gl_tex = self.ctx.texture((tex.width, tex.height), 4, self._pixels(tex))
-                gl_tex.filter = (self.ctx.LINEAR, self.ctx.LINEAR)
+                gl_tex.filter = (self._filter, self._filter)
                 gl_tex.repeat_x = gl_tex.repeat_y = False
                 self.textures[gl_tex.glo] = gl_tex
                 tex.set_tex_id(gl_tex.glo)
@@ -58,7 +61,7 @@ class ImGuiRenderer:
                 if gl_tex.size != (tex.width, tex.height):
                     gl_tex.release()
                     gl_tex = self.ctx.texture((tex.width, tex.height), 4)
-                    gl_tex.filter = (self.ctx.LINEAR, self.ctx.LINEAR)
+                    gl_tex.filter = (self._filter, self._filter)
                     self.textures[gl_tex.glo] = gl_tex
                     tex.set_tex_id(gl_tex.glo)
                 gl_tex.write(self._pixels(tex))
@@ -87,6 +90,11 @@ class ImGuiRenderer:
         fb_w, fb_h = int(dw * sx), int(dh * sy)
         if fb_w <= 0 or fb_h <= 0:
             return
+        want = ctx.NEAREST if (sx, sy) == (1.0, 1.0) else ctx.LINEAR
+        if want != self._filter:
+            self._filter = want
+            for tex in self.textures.values():
+                tex.filter = (want, want)
         x0, y0 = draw_data.display_pos
         proj = np.array([[2.0 / dw, 0, 0, -(2 * x0 + dw) / dw],
                          [0, -2.0 / dh, 0, (2 * y0 + dh) / dh],

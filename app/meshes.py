@@ -75,3 +75,26 @@ def sphere(rings: int = 8, segments: int = 12) -> MeshData:
 def ground_quad() -> np.ndarray:
     """[4, 2] float32 corners of the unit ground quad, as a triangle strip."""
     return np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], np.float32)
+
+
+def capsule(rings: int = 4, segments: int = 16) -> MeshData:
+    """Capsule of radius 1 around the segment s = 0..1: a hemisphere at each end joined by the cylinder side.
+
+    The same lattice as `sphere`, from the +w pole down: the top cap sits at s = 1, the bottom cap at s = 0, and the
+    band between the two equator rows is the cylinder.
+    """
+    theta = np.concatenate([np.linspace(0.0, np.pi / 2, rings + 1), np.linspace(np.pi / 2, np.pi, rings + 1)])
+    frac = np.concatenate([np.ones(rings + 1), np.zeros(rings + 1)])
+    phi = np.linspace(0.0, 2.0 * np.pi, segments + 1)
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    x, y, z = np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)
+    verts = np.zeros((t.size, 7), np.float32)
+    verts[:, 0], verts[:, 1], verts[:, 2] = x.ravel(), y.ravel(), z.ravel()
+    verts[:, 3] = np.repeat(frac, segments + 1)
+    verts[:, 4], verts[:, 5], verts[:, 6] = x.ravel(), y.ravel(), z.ravel()
+    n_rows = len(theta) - 1
+    r, s = np.meshgrid(np.arange(n_rows), np.arange(segments), indexing="ij")
+    a = r * (segments + 1) + s
+    b = a + segments + 1
+    tris = np.stack([a, b, a + 1, a + 1, b, b + 1], axis=-1).reshape(-1, 3)
+    return MeshData(verts, tris.astype(np.uint32).ravel())

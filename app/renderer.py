@@ -1,7 +1,9 @@
 """The moderngl scene renderer shared by the viewer (glfw window) and the recorder (EGL, offscreen).
 
 Per frame: a shadow-map pass of the character from the light, then the endless ground (checker, lit, shadowed,
-fogged) and three instanced draws (cylinders, spheres, cones) that carry the bones, joints and all overlays.
+fogged) and instanced draws of a few unit meshes: capsules (bones, with the body's cylinder radius), spheres
+(joints, marker balls), cylinders (trail, ground discs, marker poles) and, on top of everything, the COM sphere and
+the momentum arrows (cylinder shafts, cone heads).
 """
 
 from __future__ import annotations
@@ -21,11 +23,16 @@ from app.scene import (
 )
 
 SKY = (0.70, 0.78, 0.86)
-LIGHT_DIR = np.array([0.45, 1.0, 0.30]) / np.linalg.norm([0.45, 1.0, 0.30])  # towards the light
+# Towards the light: from the left of the default camera, so the shadow falls where the camera sees it.
+LIGHT_DIR = np.array([-0.65, 0.9, 0.25]) / np.linalg.norm([-0.65, 0.9, 0.25])
 INSTANCE_FLOATS = 11   # a (3), b (3), radius (1), colour (4)
 GROUND_HALF_SIZE_M = 150.0
+GROUND_DARK, GROUND_LIGHT = (0.46, 0.48, 0.50), (0.62, 0.64, 0.66)   # checker colours before lighting
+SHADOW_RADIUS_M = 1.6   # half-size of the light's view and of the ground patch that receives the shadow
+SHADOW_STRENGTH = 0.55  # a full shadow darkens the ground by this fraction
 TRAIL_RADIUS_M = 0.012
-MARKER_RADIUS_M = 0.05
+MARKER_RADIUS_M = 0.07
+MARKER_HEIGHT_M = 0.15
 
 
 class _InstancedMesh:
@@ -83,6 +90,20 @@ def _instances(a: np.ndarray, b: np.ndarray, radius, color) -> np.ndarray:
     return out
 
 
+_EMPTY = np.zeros((0, INSTANCE_FLOATS), np.float32)
+
+
+def _set(prog, name: str, value) -> None:
+    """Set a uniform (bytes are written raw). The GLSL compiler drops unused uniforms, so a missing one is skipped."""
+    member = prog.get(name, None)
+    if member is None:
+        return
+    if isinstance(value, bytes):
+        member.write(value)
+    else:
+        member.value = value
+
+
 def _with_alpha(rgb: np.ndarray) -> np.ndarray:
     return np.concatenate([rgb, np.ones((len(rgb), 1))], axis=1)
 
@@ -90,25 +111,41 @@ def _with_alpha(rgb: np.ndarray) -> np.ndarray:
 class SceneRenderer:
     """Draws a CharacterModel posed by a SceneFrame into a framebuffer."""
 
-    def __init__(self, ctx, shadow_map_size: int = 1024):
+    def __init__(self, ctx, shadow_map_size: int = 512):
         self.ctx = ctx
         color_prog = load_program(ctx, "mesh")
         depth_prog = load_program(ctx, "mesh", defines=("DEPTH_ONLY",))
         self._mesh_programs = (color_prog, depth_prog)
         self.cylinders = _InstancedMesh(ctx, meshes.cylinder(), self._mesh_programs)
-        self.spheres = _InstancedMesh(ctx, meshes.sphere(), self._mesh_programs)
+        self.spheres = _InstancedMesh(ctx, meshes.sphere(rings=6, segments=10), self._mesh_programs)
         self.cones = _InstancedMesh(ctx, meshes.cone(), self._mesh_programs)
+        # Few triangles: llvmpipe transforms vertices on one thread, and the body is small on screen.
+        self.capsules = _InstancedMesh(ctx, meshes.capsule(rings=3, segments=12), self._mesh_programs)
+        self.trail = _InstancedMesh(ctx, meshes.cylinder(segments=6), self._mesh_programs, capacity=1024)
+        self.top_spheres = _InstancedMesh(ctx, meshes.sphere(), self._mesh_programs, capacity=8)
+        self.top_cylinders = _InstancedMesh(ctx, meshes.cylinder(), self._mesh_programs, capacity=8)
+        self.top_cones = _InstancedMesh(ctx, meshes.cone(), self._mesh_programs, capacity=8)
+        self._meshes = (self.capsules, self.cylinders, self.spheres, self.cones, self.trail, self.top_spheres,
+                        self.top_cylinders, self.top_cones)
         self.ground_prog = load_program(ctx, "ground")
         self.ground_vbo = ctx.buffer(meshes.ground_quad().tobytes())
         self.ground_vao = ctx.vertex_array(self.ground_prog, [(self.ground_vbo, "2f", "in_xz")])
+        self.shadow_prog = load_program(ctx, "shadow")
+        self.shadow_vao = ctx.vertex_array(self.shadow_prog, [(self.ground_vbo, "2f", "in_xz")])
         self.shadow_tex = ctx.depth_texture((shadow_map_size, shadow_map_size))
         self.shadow_tex.compare_func = "<="
+        self.shadow_tex.filter = (ctx.LINEAR, ctx.LINEAR)   # hardware 2x2 PCF in one lookup
         self.shadow_tex.repeat_x = self.shadow_tex.repeat_y = False
         self.shadow_fbo = ctx.framebuffer(depth_attachment=self.shadow_tex)
-        self.ground_prog["u_shadow_map"].value = 0
-        self.ground_prog["u_sky"].value = SKY
-        self.ground_prog["u_cell"].value = 0.5
-        self.ground_prog["u_half_size"].value = GROUND_HALF_SIZE_M
+        _set(self.shadow_prog, "u_shadow_map", 0)
+        _set(self.shadow_prog, "u_strength", SHADOW_STRENGTH)
+        _set(self.shadow_prog, "u_half_size", SHADOW_RADIUS_M)
+        _set(self.ground_prog, "u_sky", SKY)
+        _set(self.ground_prog, "u_cell", 0.5)
+        lit = 0.45 + 0.55 * max(LIGHT_DIR[1], 0.0)   # ambient + diffuse of the flat ground
+        _set(self.ground_prog, "u_color_a", tuple(np.array(GROUND_DARK) * lit))
+        _set(self.ground_prog, "u_color_b", tuple(np.array(GROUND_LIGHT) * lit))
+        _set(self.ground_prog, "u_half_size", GROUND_HALF_SIZE_M)
 
     # -- per-frame instance data ---------------------------------------------------------------------------------
     def _upload(self, model: CharacterModel, frame: SceneFrame) -> None:
@@ -116,12 +153,15 @@ class SceneRenderer:
         tint = float(np.clip(frame.blend_weight, 0.0, 1.0)) * 0.55
         bone_rgb = model.bone_color * (1 - tint) + BLEND_TINT * tint
         joint_rgb = model.joint_color * (1 - tint) + BLEND_TINT * tint
-        cyl = [_instances(pos[model.bone_parent], pos[model.bone_child], model.bone_radius_m, _with_alpha(bone_rgb))]
+        bones = _instances(pos[model.bone_parent], pos[model.bone_child], model.bone_radius_m, _with_alpha(bone_rgb))
         sph = [_instances(pos, pos, model.joint_radius_m, _with_alpha(joint_rgb))]
-        cone = []
+        cyl = [_EMPTY]
+        trail_rows = _EMPTY
+        # The COM and the momentum arrows start inside the body: they are drawn on top, without the depth test.
+        top_sph, top_cyl, top_cone = [_EMPTY], [_EMPTY], [_EMPTY]
         if frame.com_m is not None:
             com = np.asarray(frame.com_m, float)[None]
-            sph.append(_instances(com, com, 0.045, COM_COLOR))
+            top_sph.append(_instances(com, com, 0.045, COM_COLOR))
             # A small disc under the COM shows its ground projection.
             ground = com * [1.0, 0.0, 1.0] + [0.0, 0.003, 0.0]
             cyl.append(_instances(ground, ground + [0.0, 0.004, 0.0], 0.06, COM_COLOR))
@@ -133,47 +173,62 @@ class SceneRenderer:
             origin, vec, length, color = origin[keep], vec[keep], length[keep], np.asarray(frame.arrow_color)[keep]
             head = np.minimum(0.12, 0.4 * length)
             shaft_end = origin + vec * (1.0 - head / np.maximum(length, 1e-9))
-            cyl.append(_instances(origin, shaft_end, 0.012, color))
-            cone.append(_instances(shaft_end, origin + vec, 0.035, color))
+            top_cyl.append(_instances(origin, shaft_end, 0.012, color))
+            top_cone.append(_instances(shaft_end, origin + vec, 0.035, color))
         if frame.trail_m is not None and len(frame.trail_m) > 1:
             trail = np.asarray(frame.trail_m, float) * [1.0, 0.0, 1.0] + [0.0, TRAIL_RADIUS_M, 0.0]
-            cyl.append(_instances(trail[:-1], trail[1:], TRAIL_RADIUS_M, TRAIL_COLOR))
-            sph.append(_instances(trail, trail, TRAIL_RADIUS_M, TRAIL_COLOR))
+            trail_rows = _instances(trail[:-1], trail[1:], TRAIL_RADIUS_M, TRAIL_COLOR)
         if frame.markers_m is not None and len(frame.markers_m):
+            # A flag: a disc on the ground, a short pole and a ball, visible from any side.
             mark = np.asarray(frame.markers_m, float) * [1.0, 0.0, 1.0] + [0.0, 0.004, 0.0]
+            top = mark + [0.0, MARKER_HEIGHT_M, 0.0]
             cyl.append(_instances(mark, mark + [0.0, 0.006, 0.0], MARKER_RADIUS_M, MARKER_COLOR))
+            cyl.append(_instances(mark, top, 0.012, MARKER_COLOR))
+            sph.append(_instances(top, top, 0.035, MARKER_COLOR))
+        self.capsules.upload(bones)
+        self.trail.upload(trail_rows)
         self.cylinders.upload(np.concatenate(cyl))
         self.spheres.upload(np.concatenate(sph))
-        self.cones.upload(np.concatenate(cone) if cone else np.zeros((0, INSTANCE_FLOATS), np.float32))
-        self._character_instances = (len(cyl[0]), len(sph[0]))
+        self.top_spheres.upload(np.concatenate(top_sph))
+        self.top_cylinders.upload(np.concatenate(top_cyl))
+        self.top_cones.upload(np.concatenate(top_cone))
+        self._joint_instances = len(sph[0])
+
+    @staticmethod
+    def _shadow_centre(focus: np.ndarray) -> np.ndarray:
+        """Where the light ray through the character's middle (0.8 m up) meets the ground."""
+        return np.array([focus[0], 0.0, focus[2]]) - LIGHT_DIR * (0.8 / LIGHT_DIR[1]) * [1.0, 0.0, 1.0]
 
     def _light_view_proj(self, focus: np.ndarray) -> np.ndarray:
-        centre = np.array([focus[0], 0.8, focus[2]])
+        centre = self._shadow_centre(focus)
         view = look_at(centre + LIGHT_DIR * 8.0, centre, up=(0.0, 0.0, 1.0))
-        return orthographic(2.2, 2.2, 0.1, 20.0) @ view
+        return orthographic(SHADOW_RADIUS_M, SHADOW_RADIUS_M, 0.1, 20.0) @ view
 
     # -- drawing -------------------------------------------------------------------------------------------------
-    def render(self, fbo, size: tuple[int, int], camera: OrbitCamera, model: CharacterModel,
-               frame: SceneFrame) -> None:
-        """Draw into `fbo` (ctx.screen or an offscreen framebuffer) over the viewport (0, 0, *size)."""
+    def render(self, fbo, size: tuple[int, int], camera: OrbitCamera, model: CharacterModel | None,
+               frame: SceneFrame | None) -> None:
+        """Draw into `fbo` (ctx.screen or an offscreen framebuffer) over the viewport (0, 0, *size).
+        Without a model (data still loading) only the ground is drawn."""
         ctx = self.ctx
-        self._upload(model, frame)
-        pos = np.asarray(frame.joint_pos_m, float)
-        focus = pos[0]
+        if model is None or frame is None:
+            for mesh in self._meshes:
+                mesh.count = 0
+            self._joint_instances = 0
+            focus = camera.target
+        else:
+            self._upload(model, frame)
+            focus = np.asarray(frame.joint_pos_m, float)[0]
         light_vp = self._light_view_proj(focus)
 
-        # Shadow pass: only the body (the first instances of each mesh) casts a shadow.
+        # Shadow pass: only the body casts a shadow, and its capsules alone give the silhouette (the joint spheres
+        # sit inside them).
         self.shadow_fbo.use()
         self.shadow_fbo.clear(depth=1.0)
         ctx.enable(ctx.DEPTH_TEST)
         ctx.disable(ctx.BLEND | ctx.CULL_FACE)
         depth_prog = self._mesh_programs[1]
-        depth_prog["u_view_proj"].write(gl_bytes(light_vp))
-        n_cyl, n_sph = self._character_instances
-        for mesh, n in ((self.cylinders, n_cyl), (self.spheres, n_sph)):
-            saved, mesh.count = mesh.count, n
-            mesh.draw(1)
-            mesh.count = saved
+        _set(depth_prog, "u_view_proj", gl_bytes(light_vp))
+        self.capsules.draw(1)
 
         # Main pass.
         fbo.use()
@@ -183,30 +238,46 @@ class SceneRenderer:
         view_proj = camera.view_proj(aspect)
         eye = camera.eye()
         g = self.ground_prog
-        g["u_view_proj"].write(gl_bytes(view_proj))
-        g["u_light_view_proj"].write(gl_bytes(light_vp))
-        g["u_light_dir"].value = tuple(LIGHT_DIR)
-        g["u_eye"].value = tuple(eye)
+        _set(g, "u_view_proj", gl_bytes(view_proj))
+        _set(g, "u_eye", tuple(eye))
         # Snap the quad centre to whole checker periods so its edge, far in the fog, never crawls.
-        g["u_center"].value = tuple(np.round(focus[[0, 2]] / 10.0) * 10.0)
-        g["u_fog_start"].value = 25.0
-        g["u_fog_end"].value = 0.9 * GROUND_HALF_SIZE_M
-        self.shadow_tex.use(location=0)
+        _set(g, "u_center", tuple(np.round(focus[[0, 2]] / 10.0) * 10.0))
+        _set(g, "u_fog_start", 25.0)
+        _set(g, "u_fog_end", 0.9 * GROUND_HALF_SIZE_M)
         self.ground_vao.render(ctx.TRIANGLE_STRIP)
+        if self._joint_instances:
+            sp = self.shadow_prog
+            _set(sp, "u_view_proj", gl_bytes(view_proj))
+            _set(sp, "u_light_view_proj", gl_bytes(light_vp))
+            _set(sp, "u_center", tuple(self._shadow_centre(focus)[[0, 2]]))
+            self.shadow_tex.use(location=0)
+            ctx.enable(ctx.BLEND)
+            ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
+            self.shadow_vao.render(ctx.TRIANGLE_STRIP)
+            ctx.disable(ctx.BLEND)
 
         color_prog = self._mesh_programs[0]
-        color_prog["u_view_proj"].write(gl_bytes(view_proj))
-        color_prog["u_light_dir"].value = tuple(LIGHT_DIR)
-        color_prog["u_eye"].value = tuple(eye)
+        _set(color_prog, "u_view_proj", gl_bytes(view_proj))
+        _set(color_prog, "u_light_dir", tuple(LIGHT_DIR))
+        _set(color_prog, "u_eye", tuple(eye))
         ctx.enable(ctx.CULL_FACE)
+        self.capsules.draw(0)
         self.spheres.draw(0)
         self.cones.draw(0)
         ctx.disable(ctx.CULL_FACE)  # open cylinders are seen from inside at their ends
         self.cylinders.draw(0)
+        self.trail.draw(0)
+        # Overlays on top: convex shapes with back faces culled need no depth test.
+        ctx.disable(ctx.DEPTH_TEST)
+        ctx.enable(ctx.CULL_FACE)
+        self.top_cylinders.draw(0)
+        self.top_cones.draw(0)
+        self.top_spheres.draw(0)
+        ctx.disable(ctx.CULL_FACE)
 
     def release(self) -> None:
-        for mesh in (self.cylinders, self.spheres, self.cones):
+        for mesh in self._meshes:
             mesh.release()
-        for obj in (self.ground_vao, self.ground_vbo, self.ground_prog, *self._mesh_programs, self.shadow_fbo,
-                    self.shadow_tex):
+        for obj in (self.shadow_vao, self.shadow_prog, self.ground_vao, self.ground_vbo, self.ground_prog,
+                    *self._mesh_programs, self.shadow_fbo, self.shadow_tex):
             obj.release()

@@ -49,34 +49,38 @@ class CharacterModel:
     joint_color: np.ndarray      # [J, 3]
 
     @staticmethod
-    def from_arrays(names, parents, bone_parent, bone_child, bone_radius_m) -> CharacterModel:
+    def from_arrays(parents, bone_parent, bone_child, bone_radius_m, joint_side) -> CharacterModel:
+        """joint_side: [J] LEFT / CENTRE / RIGHT; a bone takes the side of its child joint."""
         parents = np.asarray(parents, np.int64)
         bone_parent = np.asarray(bone_parent, np.int64)
         bone_child = np.asarray(bone_child, np.int64)
         radius = np.asarray(bone_radius_m, float)
+        sides = np.asarray(joint_side, np.int64)
         n_joints = len(parents)
-        # A joint sphere is as thick as the thinnest bone it joins, so limbs read as capsules.
+        # Bones are capsules; a joint sphere a little thicker than the thinnest bone it joins marks the joint.
         joint_r = np.full(n_joints, np.inf)
         np.minimum.at(joint_r, bone_parent, radius)
         np.minimum.at(joint_r, bone_child, radius)
-        joint_r = np.where(np.isfinite(joint_r), joint_r * 1.08, 0.03)
-        sides = joint_sides(names)
+        joint_r = np.where(np.isfinite(joint_r), joint_r * 1.15, 0.03)
         palette = np.array([SIDE_COLORS[LEFT], SIDE_COLORS[CENTRE], SIDE_COLORS[RIGHT]])
         return CharacterModel(parents, bone_parent, bone_child, radius, joint_r,
                               palette[sides[bone_child] + 1], palette[sides + 1])
 
     @staticmethod
     def from_body(skeleton, body) -> CharacterModel:
-        """From an mgcore.bvh.Skeleton and an mgcore.body.Body."""
-        return CharacterModel.from_arrays(skeleton.names, skeleton.parents, body.parent_joint, body.child_joint,
-                                          body.radius_m)
+        """From an mgcore.bvh.Skeleton and an mgcore.body.Body (its cylinder radii and body sides)."""
+        side = np.zeros(len(skeleton.parents), np.int64)
+        code = {"L": LEFT, "R": RIGHT}
+        side[np.asarray(body.child_joint)] = [code.get(s, CENTRE) for s in body.side]
+        return CharacterModel.from_arrays(skeleton.parents, body.parent_joint, body.child_joint, body.radius_m, side)
 
     @staticmethod
     def from_skeleton(names, parents, radius_m: float = 0.04) -> CharacterModel:
         """Every parent-child link as a bone of one radius: for scenes without a body model (renderer tests)."""
         parents = np.asarray(parents, np.int64)
         child = np.flatnonzero(parents >= 0)
-        return CharacterModel.from_arrays(names, parents, parents[child], child, np.full(len(child), radius_m))
+        return CharacterModel.from_arrays(parents, parents[child], child, np.full(len(child), radius_m),
+                                          joint_sides(names))
 
 
 @dataclass

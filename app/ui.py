@@ -1,0 +1,297 @@
+"""ImGui panels: small `gui_x(state)` functions over one AppState, plus the callbacks they share with scripts.
+
+A widget never acts on the session directly: it calls a callback (`set_threshold`, `set_mode`, `handle_key`, ...)
+that edits the AppState, and the session reacts to the state once per frame. Scripted sessions (`mg record
+--script`) call the same callbacks, so a scripted change takes exactly the path of a user's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from imgui_bundle import imgui, implot
+
+from app.state import ANG_RANGE, LIN_RANGE, MODE_LABELS, MODES, PC_RANGE, SPEED_RANGE, SPEED_STEPS, AppState
+
+PANEL_W = 340
+KEYS_HELP = (
+    ("Space", "pause / resume"),
+    ("Left / Right", "step one frame back / forward (paused)"),
+    ("+ / -", "playback speed x0.1 .. x4"),
+    ("R", "restart the walk with a new seed"),
+    ("F", "camera: follow the character / free"),
+    ("H", "this help"),
+    ("U", "hide / show the panels"),
+    ("Esc", "quit"),
+    ("Mouse", "left drag orbit, right or middle drag pan, wheel zoom"),
+)
+RED = imgui.ImVec4(1.0, 0.35, 0.3, 1.0)
+YELLOW = imgui.ImVec4(1.0, 0.85, 0.2, 1.0)
+
+
+# -- callbacks shared by widgets, keys and scripts --------------------------------------------------------------------
+def set_threshold(state: AppState, name: str, value: float) -> None:
+    lo, hi = {"pc": PC_RANGE, "lin": LIN_RANGE, "ang": ANG_RANGE}[name]
+    value = float(min(max(value, lo), hi))
+    if getattr(state, name) != value:
+        setattr(state, name, value)
+        state.graph_params_version += 1
+
+
+def set_mode(state: AppState, mode: str) -> None:
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; modes are {', '.join(MODES)}")
+    if state.mode != mode:
+        state.mode = mode
+        state.graph_params_version += 1
+
+
+def set_speed(state: AppState, speed: float) -> None:
+    state.speed = float(min(max(speed, SPEED_RANGE[0]), SPEED_RANGE[1]))
+
+
+def change_speed(state: AppState, direction: int) -> None:
+    """One step up or down the speed ladder (the +/- keys)."""
+    steps = np.array(SPEED_STEPS)
+    i = int(np.argmin(np.abs(steps - state.speed)))
+    set_speed(state, steps[min(max(i + direction, 0), len(steps) - 1)])
+
+
+def restart(state: AppState, seed: int | None = None) -> None:
+    state.seed = state.seed + 1 if seed is None else int(seed)
+    state.restart_request = True
+
+
+def handle_key(state: AppState, key: str) -> None:
+    """A key by name: "space", "left", "right", "+", "-", "r", "f", "h", "u", "escape"."""
+    if key == "space":
+        state.paused = not state.paused
+    elif key in ("left", "right"):
+        state.paused = True
+        state.step_request += 1 if key == "right" else -1
+    elif key == "+":
+        change_speed(state, +1)
+    elif key == "-":
+        change_speed(state, -1)
+    elif key == "r":
+        restart(state)
+    elif key == "f":
+        state.follow = not state.follow
+    elif key == "h":
+        state.show_help = not state.show_help
+    elif key == "u":
+        state.show_ui = not state.show_ui
+    elif key == "escape":
+        state.quit_request = True
+
+
+# -- panels -------------------------------------------------------------------------------------------------------
+def _panel(title: str, x: float, y: float, h: float = 0.0) -> bool:
+    """A panel at (x, y) on first use; PANEL_W wide, and with h = 0 as high as its content, every frame (the content
+    grows once the data has loaded)."""
+    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.first_use_ever)
+    imgui.set_next_window_size(imgui.ImVec2(PANEL_W, h), imgui.Cond_.always if h == 0 else imgui.Cond_.first_use_ever)
+    expanded, _ = imgui.begin(title)
+    return expanded
+
+
+def _remember_rect(state: AppState, name: str) -> None:
+    """Store the bar of the last slider (without its label) so input tests can aim at it."""
+    lo = imgui.get_item_rect_min()
+    hi = imgui.get_item_rect_max()
+    state.widget_rects[name] = (lo.x, lo.y, lo.x + imgui.calc_item_width(), hi.y)
+
+
+def gui_data(state: AppState) -> None:
+    if _panel("Data", 10, 10):
+        imgui.text_wrapped(f"folder: {state.folder}")
+        imgui.text(f"clips: {len(state.clip_names)}    frames: {state.n_frames}    fps: {state.fps:g}")
+        if len(state.group_ids) > 1:
+            idx = state.group_ids.index(state.group_id) if state.group_id in state.group_ids else 0
+            changed, idx = imgui.combo("skeleton", idx, state.group_labels)
+            if changed:
+                state.group_request = state.group_ids[idx]
+        else:
+            imgui.text(f"skeleton group: {state.group_id}")
+        scales = sorted(set(round(s, 6) for s in state.unit_scale_m))
+        imgui.text("unit scale: " + ", ".join(f"{s:g} m/unit" for s in scales))
+        imgui.text(f"body mass: {state.body_mass_kg:g} kg")
+        if state.load_errors:
+            imgui.text_colored(RED, f"{len(state.load_errors)} files skipped")
+            if imgui.is_item_hovered():
+                imgui.set_tooltip("\n".join(state.load_errors[:20]))
+        if state.clip_names and imgui.tree_node("clip list"):
+            for name in state.clip_names:
+                imgui.bullet_text(name)
+            imgui.tree_pop()
+    imgui.end()
+
+
+def gui_graph(state: AppState) -> None:
+    if _panel("Graph", 10, 190):
+        for mode in MODES:
+            if imgui.radio_button(MODE_LABELS[mode], state.mode == mode):
+                set_mode(state, mode)
+            imgui.same_line()
+        imgui.new_line()
+        uses_pc = state.mode in ("pointcloud", "hybrid")
+        uses_mom = state.mode in ("momentum", "hybrid")
+        imgui.begin_disabled(not uses_pc)
+        changed, v = imgui.slider_float("pc (m²)", state.pc, *PC_RANGE, "%.4f", imgui.SliderFlags_.logarithmic)
+        _remember_rect(state, "pc")
+        if changed:
+            set_threshold(state, "pc", v)
+        imgui.end_disabled()
+        imgui.begin_disabled(not uses_mom)
+        changed, v = imgui.slider_float("lin (kg·m/s)", state.lin, *LIN_RANGE, "%.1f")
+        _remember_rect(state, "lin")
+        if changed:
+            set_threshold(state, "lin", v)
+        changed, v = imgui.slider_float("ang (kg·m²/s)", state.ang, *ANG_RANGE, "%.2f")
+        _remember_rect(state, "ang")
+        if changed:
+            set_threshold(state, "ang", v)
+        imgui.end_disabled()
+        imgui.separator()
+        s = state.graph_stats
+        if state.graph_building:
+            imgui.text_colored(YELLOW, "rebuilding graph ...")
+        if s:
+            imgui.text(f"nodes {s.get('nodes', 0)}    edges {s.get('edges', 0)}    "
+                       f"transitions {s.get('transitions', 0)}")
+            imgui.text(f"density {_fmt(s.get('density_report'))} (report)   "
+                       f"{_fmt(s.get('density_directed'))} (directed)")
+            if imgui.is_item_hovered():
+                imgui.set_tooltip("report: 2|E| / (|V|(|V|-1));  directed: |E| / (|V|(|V|-1)), as networkx")
+            cov = s.get("coverage", float("nan"))
+            imgui.text(f"coverage {_fmt(cov, '.1%')} of frames")
+        if state.graph_message:
+            imgui.text_colored(YELLOW, state.graph_message)
+    imgui.end()
+
+
+def gui_live(state: AppState, viewport_w: float) -> None:
+    if _panel("Live", viewport_w - PANEL_W - 10, 10):
+        imgui.text(f"clip: {state.current_clip}   frame {state.current_frame}")
+        if state.blending:
+            imgui.text_colored(YELLOW, "playing a transition blend")
+        else:
+            imgui.text("playing the clip")
+        imgui.text(f"transitions taken: {state.n_transitions}    walk time {state.walk_time_s:.1f} s")
+        t = state.last_transition
+        if t:
+            imgui.text(f"last: D {t['D']:.4f} m²  lin {t['lin']:.1f}  ang {t['ang']:.2f}")
+        else:
+            imgui.text("last: none yet")
+        imgui.text(f"average transition distance: {_fmt(state.avg_distance, '.5f')} m²")
+        xs, ys = state.avg_history.view()
+        if implot.begin_plot("##avg", imgui.ImVec2(-1, 130)):
+            implot.setup_axes("walk time (s)", "avg D (m²)", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
+            if len(xs):
+                implot.plot_line("avg D", np.ascontiguousarray(xs), np.ascontiguousarray(ys))
+            implot.end_plot()
+        imgui.separator()
+        imgui.text(f"speed x{state.speed:g}" + ("   PAUSED" if state.paused else "")
+                   + ("   follow" if state.follow else "   free camera"))
+        changed, v = imgui.slider_float("speed", state.speed, *SPEED_RANGE, "x%.2f", imgui.SliderFlags_.logarithmic)
+        if changed:
+            set_speed(state, v)
+        if imgui.button("restart (R)"):
+            restart(state)
+        imgui.same_line()
+        if imgui.button("resume" if state.paused else "pause"):
+            handle_key(state, "space")
+        gui_overlays(state)
+    imgui.end()
+
+
+def gui_overlays(state: AppState) -> None:
+    _, state.show_com = imgui.checkbox("COM", state.show_com)
+    imgui.same_line()
+    _, state.show_momentum = imgui.checkbox("p, L arrows", state.show_momentum)
+    imgui.same_line()
+    _, state.show_trail = imgui.checkbox("trail", state.show_trail)
+    imgui.same_line()
+    _, state.show_markers = imgui.checkbox("transitions", state.show_markers)
+    _, state.show_heatmap = imgui.checkbox("distance matrix of the current clip pair", state.show_heatmap)
+    if state.show_momentum:
+        imgui.text_colored(imgui.ImVec4(0.15, 0.85, 0.35, 1), f"p: 1 m = {1 / state.p_scale_m:g} kg·m/s")
+        imgui.same_line()
+        imgui.text_colored(imgui.ImVec4(0.85, 0.25, 0.85, 1), f"L: 1 m = {1 / state.l_scale_m:g} kg·m²/s")
+
+
+def gui_help(state: AppState, viewport_w: float, viewport_h: float) -> None:
+    if not state.show_help:
+        return
+    imgui.set_next_window_pos(imgui.ImVec2(viewport_w / 2, viewport_h / 2), imgui.Cond_.always, imgui.ImVec2(0.5, 0.5))
+    flags = imgui.WindowFlags_.always_auto_resize | imgui.WindowFlags_.no_collapse
+    expanded, opened = imgui.begin("Help (H)", True, flags)
+    if expanded:
+        for key, what in KEYS_HELP:
+            imgui.text(f"{key:<14}{what}")
+    imgui.end()
+    if opened is False:
+        state.show_help = False
+
+
+def gui_status(state: AppState, viewport_w: float, viewport_h: float) -> None:
+    """Loading progress and errors, centred at the bottom; frame time breakdown in the corner."""
+    if state.loading or state.error_message:
+        imgui.set_next_window_pos(imgui.ImVec2(viewport_w / 2, viewport_h - 20), imgui.Cond_.always,
+                                  imgui.ImVec2(0.5, 1.0))
+        imgui.set_next_window_size(imgui.ImVec2(min(560, viewport_w - 20), 0))
+        flags = imgui.WindowFlags_.no_title_bar | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_move
+        imgui.begin("##status", None, flags)
+        if state.loading:
+            imgui.text(state.load_message or "loading ...")
+            imgui.progress_bar(state.load_progress, imgui.ImVec2(-1, 0), f"{state.load_progress:.0%}")
+        if state.error_message:
+            imgui.text_colored(RED, state.error_message)
+        imgui.end()
+    if state.frame_ms:
+        imgui.set_next_window_pos(imgui.ImVec2(viewport_w - 10, viewport_h - 10), imgui.Cond_.always,
+                                  imgui.ImVec2(1.0, 1.0))
+        flags = (imgui.WindowFlags_.no_title_bar | imgui.WindowFlags_.always_auto_resize
+                 | imgui.WindowFlags_.no_inputs | imgui.WindowFlags_.no_background)
+        imgui.begin("##timing", None, flags)
+        parts = "  ".join(f"{k} {v:.1f}" for k, v in state.frame_ms.items())
+        imgui.text(f"{state.fps_measured:.0f} fps   ms: {parts}")
+        imgui.end()
+
+
+def gui_heatmap(state: AppState, heatmap) -> None:
+    """The distance matrix of the current clip pair (rows: the current clip) with the graph's transitions marked."""
+    if heatmap is None or not state.show_heatmap:
+        return
+    values, marks_x, marks_y, title = heatmap
+    if _panel("Distance matrix", 10, 470, 250):
+        imgui.text(title)
+        implot.push_colormap(implot.Colormap_.viridis)
+        if implot.begin_plot("##heat", imgui.ImVec2(-1, -1), implot.Flags_.no_legend):
+            n_rows, n_cols = values.shape
+            flags = implot.AxisFlags_.no_grid_lines
+            implot.setup_axes("to frame", "from frame", flags, flags)
+            implot.plot_heatmap("D", values, 0.0, float(np.nanpercentile(values, 95)) if values.size else 1.0, "",
+                                implot.Point(0, 0), implot.Point(n_cols, n_rows))
+            if len(marks_x):
+                implot.plot_scatter("transitions", np.ascontiguousarray(marks_x, np.float64),
+                                    np.ascontiguousarray(marks_y, np.float64))
+            implot.end_plot()
+        implot.pop_colormap()
+    imgui.end()
+
+
+def draw_ui(state: AppState, viewport_w: float, viewport_h: float, heatmap=None) -> None:
+    """Every panel, in order. Call between imgui.new_frame() and imgui.render()."""
+    if state.show_ui:
+        gui_data(state)
+        gui_graph(state)
+        gui_live(state, viewport_w)
+        gui_heatmap(state, heatmap)
+    gui_help(state, viewport_w, viewport_h)
+    gui_status(state, viewport_w, viewport_h)
+
+
+def _fmt(x, spec: str = ".4f") -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)

@@ -1,0 +1,147 @@
+"""Viewer speed (issue #6): frames/s of `mg view` at 1280x720 under Xvfb (Mesa llvmpipe), UI and ImPlot visible.
+
+1. Runs `mg view DIR --frames N --no-vsync --stats JSON` in a real glfw window on a private Xvfb server and prints
+   its frame-time breakdown (walk, scene, ui, present; with --stats each part waits for llvmpipe to finish, so the
+   parts are their real costs) and frames/s, and the time of an empty frame (clear + swap) in the same server.
+2. In process: the walker + blending cost per frame (`Walker.next_frame()` over a long walk, blends included) as a
+   fraction of the 16.7 ms frame budget, and the latency from a threshold change to new graph stats through the
+   background graph builder (the UI must see them within 100 ms).
+
+    python bench/viewer_fps.py [DIR] [--frames 600]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+DEFAULT_DIR = ROOT.parent / "shared" / "data" / "bvh" / "games105"
+
+
+def _xvfb():
+    for n in range(90, 200):
+        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
+            proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x720x24", "-nolisten", "tcp"],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            for _ in range(200):
+                if Path(f"/tmp/.X11-unix/X{n}").exists():
+                    return proc, f":{n}"
+                time.sleep(0.05)
+            proc.kill()
+    raise SystemExit("could not start Xvfb")
+
+
+EMPTY_WINDOW = """
+import time, imgui_bundle, glfw, moderngl
+glfw.init()
+for hint, v in ((glfw.CONTEXT_VERSION_MAJOR, 3), (glfw.CONTEXT_VERSION_MINOR, 3),
+                (glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE), (glfw.OPENGL_FORWARD_COMPAT, True)):
+    glfw.window_hint(hint, v)
+win = glfw.create_window(1280, 720, "empty", None, None)
+glfw.make_context_current(win)
+glfw.swap_interval(0)
+ctx = moderngl.create_context()
+for i in range(300):
+    if i == 50:
+        t0 = time.perf_counter()
+    glfw.poll_events()
+    ctx.screen.use()
+    ctx.clear(0.5, 0.5, 0.5)
+    glfw.swap_buffers(win)
+print((time.perf_counter() - t0) / 250 * 1e3)
+"""
+
+
+def window_fps(data_dir: str, frames: int) -> dict:
+    if shutil.which("Xvfb") is None:
+        raise SystemExit("Xvfb is not installed (apt-get install xvfb)")
+    proc, display = _xvfb()
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            stats = Path(tmp) / "stats.json"
+            env = dict(os.environ, DISPLAY=display, MG_CACHE_DIR=str(Path(tmp) / "cache"))
+            subprocess.run([sys.executable, "-m", "mgcore.cli", "view", data_dir, "--frames", str(frames),
+                            "--no-vsync", "--size", "1280x720", "--stats", str(stats)], check=True, env=env, cwd=ROOT)
+            out = json.loads(stats.read_text())
+            empty = subprocess.run([sys.executable, "-c", EMPTY_WINDOW], check=True, env=env, cwd=ROOT,
+                                   capture_output=True, text=True)
+            out["empty_frame_ms"] = float(empty.stdout.strip().splitlines()[-1])
+            return out
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
+
+
+def walker_cost(data_dir: str, n: int = 3000) -> dict:
+    from app.loader import load_data
+    from mgcore.graph import build_graph
+
+    data = load_data(Path(data_dir), use_cache=False)
+    graph = build_graph(data.db, data.group, "hybrid", 0.02, 100.0, 20.0)
+    walker = graph.walker(seed=1)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        walker.next_frame()
+    per_frame = (time.perf_counter() - t0) / n * 1e3
+    return {"walker_ms_per_frame": per_frame, "transitions": len(walker.transitions), "frames": n}
+
+
+def rebuild_latency(data_dir: str, trials: int = 20) -> dict:
+    from app import ui
+    from app.loader import load_data
+    from app.session import WalkSession
+    from app.state import AppState
+
+    data = load_data(Path(data_dir), use_cache=False)
+    state = AppState(mode="hybrid")
+    session = WalkSession(state, data, threaded=True)
+    lat = []
+    for k in range(trials):
+        ui.set_threshold(state, "pc", 0.004 + 0.001 * (k % 20))
+        t0 = time.perf_counter()
+        while state.graph_stats_version != state.graph_params_version:
+            session.update(1 / 60)
+            time.sleep(0.001)
+        lat.append((time.perf_counter() - t0) * 1e3)
+    session.close()
+    return {"stats_latency_ms_mean": float(np.mean(lat)), "stats_latency_ms_max": float(np.max(lat))}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dir", nargs="?", default=str(DEFAULT_DIR))
+    ap.add_argument("--frames", type=int, default=600)
+    args = ap.parse_args()
+    win = window_fps(args.dir, args.frames)
+    walk = walker_cost(args.dir)
+    lat = rebuild_latency(args.dir)
+    m = win["mean_ms"]
+    print(f"{win['renderer']}, {os.cpu_count()} CPUs, window {win['size'][0]}x{win['size'][1]}, {win['frames']} frames")
+    print(f"  {win['fps']:.1f} frames/s: frame {m['frame']:.2f} ms = walk {m['walk']:.2f} + scene {m['scene']:.2f} "
+          f"+ ui {m['ui']:.2f} + present {m['present']:.2f} (+ events, rest)")
+    print(f"  CPU time {m['cpu']:.1f} ms/frame over this process's threads (Xvfb's own work not counted): on 2 idle "
+          f"cores at most {2e3 / m['cpu']:.0f} frames/s, at least {1e3 / m['cpu']:.0f} if nothing ran in parallel")
+    print(f"  empty window (clear + swap, the floor of a frame under Xvfb) {win['empty_frame_ms']:.2f} ms; "
+          f"a viewer frame = {m['frame'] / win['empty_frame_ms']:.1f}x it")
+    print(f"  walker + blending: {walk['walker_ms_per_frame']:.3f} ms per frame "
+          f"({walk['walker_ms_per_frame'] / 16.7:.1%} of a 60 Hz frame; {walk['transitions']} transitions "
+          f"in {walk['frames']} frames)")
+    print(f"  threshold change -> new stats in the UI: mean {lat['stats_latency_ms_mean']:.1f} ms, "
+          f"max {lat['stats_latency_ms_max']:.1f} ms")
+    print(json.dumps({"window": win, "walker": walk, "rebuild": lat}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,416 @@
+"""app/ui.py, app/state.py, app/session.py and app/imgui_renderer.py: ImGui panels drawn headless on EGL and driven by
+synthetic ImGui input, the UI callbacks, and the walk session that reacts to them (graph rebuilds, steps, restarts)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from gl_helpers import gl_ctx_fixture, read_rgb, release_fbo  # noqa: F401
+
+from app import ui
+from app.state import PC_RANGE, AppState, ScrollingBuffer
+
+W, H = 1280, 720
+
+
+@pytest.fixture(scope="module")
+def games105_data(shared_bvh):
+    from app.loader import load_data
+
+    return load_data(shared_bvh / "games105", fps=30, use_cache=False)
+
+
+@pytest.fixture
+def imgui_frame(gl_ctx):
+    """A fresh ImGui + ImPlot context with our renderer; yields draw(state) -> RGB image of one UI frame."""
+    from imgui_bundle import imgui, implot
+
+    from app.imgui_renderer import ImGuiRenderer
+
+    imgui.create_context()
+    implot.create_context()
+    io = imgui.get_io()
+    io.set_ini_filename(None)
+    io.display_size = (W, H)
+    io.delta_time = 1.0 / 60.0
+    renderer = ImGuiRenderer(gl_ctx)
+    fbo = gl_ctx.simple_framebuffer((W, H))
+
+    def draw(state: AppState, heatmap=None) -> np.ndarray:
+        imgui.new_frame()
+        ui.draw_ui(state, W, H, heatmap)
+        imgui.render()
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 1.0)
+        renderer.render(imgui.get_draw_data(), fbo)
+        return read_rgb(fbo, W, H)
+
+    yield draw
+    renderer.release()
+    release_fbo(gl_ctx, fbo)
+    implot.destroy_context()
+    imgui.destroy_context()
+
+
+def _drag(draw, state, name: str, to_fraction: float, steps: int = 4) -> None:
+    """Press on the slider bar `name`, move to `to_fraction` of its width, release: one ImGui frame per event."""
+    from imgui_bundle import imgui
+
+    io = imgui.get_io()
+    x0, y0, x1, y1 = state.widget_rects[name]
+    y = (y0 + y1) / 2
+    start = x0 + 0.5 * (x1 - x0)
+    io.add_mouse_pos_event(start, y)
+    draw(state)
+    io.add_mouse_button_event(0, True)
+    draw(state)
+    for k in range(1, steps + 1):
+        io.add_mouse_pos_event(start + (x0 + to_fraction * (x1 - x0) - start) * k / steps, y)
+        draw(state)
+    io.add_mouse_button_event(0, False)
+    draw(state)
+
+
+# -- renderer and panels ---------------------------------------------------------------------------------------------
+def test_panels_are_drawn_and_the_font_atlas_is_uploaded(imgui_frame):
+    from imgui_bundle import imgui
+
+    state = AppState(folder="/data", clip_names=["a", "b"], n_frames=100, graph_stats={"nodes": 3, "edges": 4})
+    img = imgui_frame(state)
+    img = imgui_frame(state)   # second frame: windows have their size
+    assert (img.sum(-1) > 30).mean() > 0.05, "panel backgrounds and text cover part of the frame"
+    assert (img[:, W // 2 - 100:W // 2 + 100].sum(-1) > 30).mean() < 0.05, "the middle stays free for the scene"
+    textures = list(imgui.get_platform_io().textures)
+    assert textures and all(t.status == imgui.ImTextureStatus.ok for t in textures)
+    assert {"pc", "lin", "ang"} <= set(state.widget_rects)
+
+
+def test_help_overlay_toggles_with_h(imgui_frame):
+    state = AppState()
+    imgui_frame(state)
+    without = imgui_frame(state)
+    ui.handle_key(state, "h")
+    imgui_frame(state)
+    with_help = imgui_frame(state)
+    centre = (slice(H // 2 - 40, H // 2 + 40), slice(W // 2 - 100, W // 2 + 100))
+    assert np.abs(with_help[centre].astype(int) - without[centre].astype(int)).sum() > 1000
+
+
+def test_dragging_the_pc_slider_changes_the_threshold_and_the_graph_stats(imgui_frame, games105_data):
+    from app.session import WalkSession
+
+    state = AppState(mode="pointcloud", pc=0.003)
+    session = WalkSession(state, games105_data, threaded=False)
+    before = dict(state.graph_stats)
+    imgui_frame(state)
+    imgui_frame(state)
+    version = state.graph_params_version
+    _drag(imgui_frame, state, "pc", 0.95)
+    assert state.pc > 0.03 and state.graph_params_version > version
+    assert PC_RANGE[0] <= state.pc <= PC_RANGE[1]
+    session.update(1 / 60)
+    assert state.graph_stats_version == state.graph_params_version
+    assert state.graph_stats["transitions"] > before["transitions"]
+    assert state.graph_stats["nodes"] != before["nodes"]
+    session.close()
+
+
+def test_dragging_lin_left_shrinks_the_hybrid_graph(imgui_frame, games105_data):
+    from app.session import WalkSession
+
+    state = AppState(mode="hybrid", pc=0.02, lin=100.0, ang=20.0)
+    session = WalkSession(state, games105_data, threaded=False)
+    before = state.graph_stats["transitions"]
+    imgui_frame(state)
+    imgui_frame(state)
+    _drag(imgui_frame, state, "lin", 0.1)
+    assert state.lin < 30
+    session.update(1 / 60)
+    assert state.graph_stats["transitions"] < before
+    session.close()
+
+
+# -- callbacks ------------------------------------------------------------------------------------------------------
+def test_keys_and_callbacks_edit_the_state():
+    s = AppState()
+    ui.handle_key(s, "space")
+    assert s.paused
+    ui.handle_key(s, "right")
+    ui.handle_key(s, "right")
+    ui.handle_key(s, "left")
+    assert s.step_request == 1
+    ui.handle_key(s, "+")
+    assert s.speed == 1.5
+    for _ in range(20):
+        ui.handle_key(s, "-")
+    assert s.speed == 0.1
+    for _ in range(20):
+        ui.handle_key(s, "+")
+    assert s.speed == 4.0
+    seed = s.seed
+    ui.handle_key(s, "r")
+    assert s.restart_request and s.seed == seed + 1
+    ui.handle_key(s, "f")
+    assert not s.follow
+    ui.handle_key(s, "escape")
+    assert s.quit_request
+    v = s.graph_params_version
+    ui.set_threshold(s, "lin", 1e9)
+    assert s.lin == 150.0 and s.graph_params_version == v + 1
+    ui.set_threshold(s, "lin", 150.0)   # no change, no rebuild
+    assert s.graph_params_version == v + 1
+    with pytest.raises(ValueError):
+        ui.set_mode(s, "nonsense")
+
+
+def test_scrolling_buffer_keeps_the_newest_points_in_order():
+    buf = ScrollingBuffer(capacity=5)
+    for i in range(8):
+        buf.append(i, 10 * i)
+    xs, ys = buf.view()
+    assert xs.tolist() == [3, 4, 5, 6, 7] and ys.tolist() == [30, 40, 50, 60, 70]
+
+
+# -- the walk session -------------------------------------------------------------------------------------------------
+def test_session_advances_by_wall_time_at_the_motion_fps(games105_data):
+    from app.session import WalkSession
+
+    state = AppState()
+    session = WalkSession(state, games105_data, threaded=False)
+    start = session.frame_index
+    for _ in range(60):          # one second at 60 Hz rendering
+        session.update(1 / 60)
+    assert session.frame_index - start == pytest.approx(30, abs=1)
+    state.speed = 2.0
+    for _ in range(30):          # half a second at double speed
+        session.update(1 / 60)
+    assert session.frame_index - start == pytest.approx(60, abs=1)
+    session.close()
+
+
+def test_pause_and_single_steps_back_and_forward(games105_data):
+    from app.session import WalkSession
+
+    state = AppState()
+    session = WalkSession(state, games105_data, threaded=False)
+    for _ in range(20):
+        session.update(1 / 30)
+    ui.handle_key(state, "space")
+    shown = session.scene_frame().joint_pos_m.copy()
+    index = session.frame_index
+    session.update(1.0)
+    assert session.frame_index == index   # paused: time does not move it
+    for _ in range(3):
+        ui.handle_key(state, "left")
+    session.update(0.0)
+    assert session.frame_index == index - 3
+    for _ in range(3):
+        ui.handle_key(state, "right")
+    session.update(0.0)
+    assert session.frame_index == index
+    np.testing.assert_array_equal(session.scene_frame().joint_pos_m, shown)   # replayed, not re-walked
+    session.close()
+
+
+def test_threshold_change_keeps_the_character_moving_without_a_jump(games105_data):
+    from app.session import WalkSession
+
+    state = AppState(mode="hybrid", pc=0.015, lin=50.0, ang=7.5)
+    session = WalkSession(state, games105_data, threaded=False)
+    roots = []
+    for i in range(240):
+        if i == 60:
+            ui.set_threshold(state, "pc", 0.004)
+        if i == 120:
+            ui.set_mode(state, "momentum")
+        session.update(1 / 30)
+        roots.append(session.camera_focus())
+    steps = np.linalg.norm(np.diff(np.array(roots)[:, [0, 2]], axis=0), axis=1)
+    assert steps.max() < 0.25, "no root jump (metres per frame)"
+    assert (steps > 1e-4).mean() > 0.5, "the character keeps moving"
+    session.close()
+
+
+def test_thresholds_that_leave_no_graph_play_the_clip_straight_through(games105_data):
+    from app.session import WalkSession
+
+    state = AppState(mode="momentum", lin=0.0, ang=0.0)
+    session = WalkSession(state, games105_data, threaded=False)
+    assert state.graph_stats["nodes"] == 0
+    assert "straight through" in state.graph_message
+    first = session.scene_frame().joint_pos_m.copy()
+    for _ in range(10):
+        session.update(1 / 30)
+    assert np.abs(session.scene_frame().joint_pos_m - first).max() > 1e-3
+    assert state.n_transitions == 0
+    session.close()
+
+
+def test_threaded_rebuild_reaches_the_ui_within_a_few_frames(games105_data):
+    from app.session import WalkSession
+
+    state = AppState(mode="pointcloud", pc=0.005)
+    session = WalkSession(state, games105_data, threaded=True)
+    before = state.graph_stats["transitions"]
+    ui.set_threshold(state, "pc", 0.03)
+    t0 = time.perf_counter()
+    while state.graph_stats_version != state.graph_params_version and time.perf_counter() - t0 < 2.0:
+        session.update(1 / 60)
+        time.sleep(0.005)
+    assert state.graph_stats_version == state.graph_params_version, "the stats never updated"
+    assert state.graph_stats["transitions"] > before
+    session.close()
+
+
+def test_live_average_is_the_mean_distance_of_the_transitions_taken(games105_data):
+    from app.session import LiveAverager, WalkSession, average_transition_distance
+
+    state = AppState(pc=0.02, lin=100.0, ang=20.0)
+    session = WalkSession(state, games105_data, threaded=False)
+    for _ in range(300):
+        session.update(1 / 30)
+    records = session.walker.transitions
+    assert len(records) > 0 and state.n_transitions == len(records)
+    assert state.avg_distance == pytest.approx(np.mean([r.D for r in records]))
+    assert state.avg_history.n > 0
+    live = LiveAverager(lambda: records, interval_s=0.01)
+    time.sleep(0.1)
+    live.close()
+    value, count, source = live.result
+    assert value == pytest.approx(average_transition_distance(records)) and count == len(records)
+    assert source == id(records)
+    assert np.isnan(average_transition_distance([]))
+    session.close()
+
+
+def test_restart_uses_the_new_seed(games105_data):
+    from app.session import WalkSession
+
+    state = AppState(pc=0.02, lin=100.0, ang=20.0)
+    session = WalkSession(state, games105_data, threaded=False)
+    a = session.scene_frame().joint_pos_m.copy()
+    ui.restart(state, seed=12345)
+    session.update(0.0)
+    assert state.seed == 12345 and session.frame_index == 0
+    assert not np.allclose(session.scene_frame().joint_pos_m, a)
+    session.close()
+
+
+def test_heat_map_of_the_current_clip_pair_marks_the_graph_transitions(imgui_frame, games105_data):
+    from app.session import WalkSession
+
+    state = AppState(pc=0.02, lin=100.0, ang=20.0, show_heatmap=True)
+    session = WalkSession(state, games105_data, threaded=False)
+    for _ in range(90):
+        session.update(1 / 30)
+    values, xs, ys, title = session.heatmap()
+    assert values.ndim == 2 and values.size > 0 and np.isfinite(values).all()
+    assert len(xs) == len(ys) and len(xs) > 0, "the graph has transitions inside the pair"
+    assert 0 <= xs.min() and xs.max() <= values.shape[1] and 0 <= ys.min() and ys.max() <= values.shape[0]
+    assert state.current_clip in title
+
+    imgui_frame(state, session.heatmap())
+    shown = imgui_frame(state, session.heatmap())
+    state.show_heatmap = False
+    imgui_frame(state, session.heatmap())
+    hidden = imgui_frame(state, session.heatmap())
+    panel = (slice(480, 700), slice(20, 330))   # where the "Distance matrix" window opens
+    assert np.abs(shown[panel].astype(int) - hidden[panel].astype(int)).sum(-1).astype(bool).mean() > 0.3
+    session.close()
+
+
+def test_mouse_orbits_zooms_and_pans_the_camera_outside_the_panels(imgui_frame):
+    from imgui_bundle import imgui
+
+    from app.camera import OrbitCamera
+    from app.viewer import _handle_input
+
+    state = AppState()
+    cam = OrbitCamera()
+    io = imgui.get_io()
+
+    def frame():
+        imgui.new_frame()
+        ui.draw_ui(state, W, H)
+        _handle_input(state, cam)
+        imgui.render()
+
+    frame()
+    io.add_mouse_pos_event(W / 2, H / 2)   # the middle of the window: no panel there
+    frame()
+    io.add_mouse_button_event(0, True)
+    frame()
+    yaw = cam.yaw_rad
+    io.add_mouse_pos_event(W / 2 + 80, H / 2)
+    frame()
+    assert cam.yaw_rad != yaw, "left drag orbits"
+    io.add_mouse_button_event(0, False)
+    frame()
+    dist = cam.distance_m
+    io.add_mouse_wheel_event(0.0, 2.0)
+    frame()
+    assert cam.distance_m < dist, "wheel zooms in"
+    io.add_mouse_button_event(1, True)
+    frame()
+    target = cam.target.copy()
+    io.add_mouse_pos_event(W / 2, H / 2 + 60)
+    frame()
+    io.add_mouse_button_event(1, False)
+    frame()
+    assert not np.allclose(cam.target, target) and not state.follow, "right drag pans and leaves follow mode"
+    # Over a panel the mouse belongs to ImGui.
+    x0, y0, x1, y1 = state.widget_rects["pc"]
+    io.add_mouse_pos_event(x0 + 5, (y0 + y1) / 2)
+    frame()
+    io.add_mouse_button_event(0, True)
+    frame()
+    yaw = cam.yaw_rad
+    io.add_mouse_pos_event(x0 + 60, (y0 + y1) / 2)
+    frame()
+    io.add_mouse_button_event(0, False)
+    frame()
+    assert cam.yaw_rad == yaw
+
+
+def test_keys_reach_the_state_through_imgui(imgui_frame):
+    from imgui_bundle import imgui
+
+    from app.camera import OrbitCamera
+    from app.viewer import _handle_input
+
+    state = AppState()
+    io = imgui.get_io()
+    for key, check in ((imgui.Key.space, lambda: state.paused), (imgui.Key.h, lambda: state.show_help),
+                       (imgui.Key.f, lambda: not state.follow)):
+        io.add_key_event(key, True)
+        imgui.new_frame()
+        _handle_input(state, OrbitCamera())
+        imgui.render()
+        io.add_key_event(key, False)
+        imgui.new_frame()
+        imgui.render()
+        assert check()
+
+
+def test_reopening_a_folder_uses_the_cache(shared_bvh, tmp_path):
+    from app.loader import load_data
+
+    progress = []
+    first = load_data(shared_bvh / "games105", cache_dir=tmp_path, progress=lambda f, m: progress.append(f))
+    again = load_data(shared_bvh / "games105", cache_dir=tmp_path)
+    assert not first.cache_hit and again.cache_hit
+    assert progress[0] == 0.0 and progress[-1] == 1.0 and progress == sorted(progress)
+    np.testing.assert_array_equal(first.db.candidates["pointcloud"].a, again.db.candidates["pointcloud"].a)
+
+
+def test_a_database_built_in_a_child_process_lands_in_the_cache(shared_bvh, tmp_path):
+    from app.loader import load_data
+
+    seen = []
+    data = load_data(shared_bvh / "games105", cache_dir=tmp_path, build_in_child=True,
+                     progress=lambda f, m: seen.append(m))
+    assert not data.cache_hit and list(tmp_path.glob("db-*.json"))
+    assert any("pairs" in m for m in seen), "the child's progress reached the parent"
+    assert load_data(shared_bvh / "games105", cache_dir=tmp_path).cache_hit
