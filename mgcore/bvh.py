@@ -14,11 +14,12 @@ from __future__ import annotations
 import hashlib
 import io
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from mgcore.atomic import atomic_write_text
 
 CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_CANON = {c.lower(): c for c in CHANNEL_NAMES}
@@ -399,7 +400,7 @@ def write_bvh(
     buf = io.StringIO()
     np.savetxt(buf, table, fmt="%.6f", delimiter=" ")
     text = "\n".join(out) + "\n" + buf.getvalue()
-    _atomic_write_text(Path(path), text)
+    atomic_write_text(path, text)
 
 
 def _preorder(children: list[list[int]]) -> list[int]:
@@ -409,19 +410,3 @@ def _preorder(children: list[list[int]]) -> list[int]:
         order.append(j)
         stack.extend(reversed(children[j]))
     return order
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; an export is a normal, shareable file
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise

@@ -16,7 +16,6 @@ import hashlib
 import json
 import os
 import sys
-import tempfile
 import time
 import zlib
 from collections.abc import Callable
@@ -25,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mgcore.atomic import atomic_write, atomic_write_text
 from mgcore.distance import (
     CANDIDATE_KINDS,
     DEFAULT_CAPS,
@@ -164,21 +164,6 @@ def group_key(group, params: DatabaseParams, file_hashes: dict[str, str] | None 
 # One group's entry
 
 
-def _atomic_write_bytes(path: Path, write: Callable) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)  # no fsync: a torn file after a crash fails its checksum and is rebuilt, never trusted
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; cache entries are ordinary files
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def _db_arrays(db: GroupDatabase) -> dict[str, np.ndarray]:
     arrays = {"clip_ranges": np.asarray(db.clip_ranges, np.int64)}
     if db.dense is not None:
@@ -211,15 +196,15 @@ def save_database(cache_dir: Path, key: str, db: GroupDatabase, extra: dict | No
             pos = layout[name]["offset"] + arr.nbytes
 
     data_path = cache_dir / f"db-{key}.bin"
-    _atomic_write_bytes(data_path, write)
+    atomic_write(data_path, write, "wb")  # no fsync: a torn file fails its checksum and is rebuilt
     manifest = {
         "format": FORMAT_VERSION, "key": key, "data": data_path.name, "size": data_path.stat().st_size,
         "checksum": data_checksum(data_path), "arrays": layout, "window": db.window, "n_frames": db.n_frames,
         "mode": db.mode, "weights": db.weights, "caps": db.caps, "group_id": db.group_id,
         "seconds": db.seconds, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **(extra or {}),
     }
-    text = json.dumps(manifest, indent=1, allow_nan=False).encode()
-    _atomic_write_bytes(cache_dir / f"db-{key}.json", lambda f: f.write(text))
+    text = json.dumps(manifest, indent=1, allow_nan=False)
+    atomic_write_text(cache_dir / f"db-{key}.json", text)
     return data_path
 
 
@@ -407,9 +392,8 @@ def build_folder(path, params: DatabaseParams | None = None, *, cache_dir=None,
     info["seconds"] = time.perf_counter() - t0
     try:
         text = json.dumps({"format": FORMAT_VERSION, "keys": info["keys"], "groups": info["groups"]},
-                          allow_nan=False).encode()
-        root.mkdir(parents=True, exist_ok=True)
-        _atomic_write_bytes(fpath, lambda f: f.write(text))
+                          allow_nan=False)
+        atomic_write_text(fpath, text)
     except OSError as exc:
         warn(f"cannot write the cache in {root}: {exc}")
     return dbs, info

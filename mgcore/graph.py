@@ -39,11 +39,11 @@ are built lazily.
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
+
+from mgcore.atomic import atomic_path
 
 MODES = ("pointcloud", "momentum", "hybrid")
 
@@ -199,19 +199,8 @@ class MotionGraph:
 
         g = self.to_networkx()
         g = nx.relabel_nodes(g, {n: f"{n[0]}:{n[1]}" for n in g.nodes})
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-        try:
+        with atomic_path(path) as tmp:
             nx.write_graphml(g, tmp)
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
 
 
 def _unique_clip_names(names) -> list[str]:

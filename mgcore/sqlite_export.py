@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import os
 import sqlite3
-import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 
+from mgcore.atomic import atomic_path
 from mgcore.distance import FIELDS, GroupDatabase
 
 SCHEMA = """
@@ -92,12 +92,9 @@ def export_sqlite(out_path: str | os.PathLike, groups, dbs: list[GroupDatabase],
     database kept no dense matrices (e.g. `lambda i0, i1: compute_block(inp, (i0, i1), (0, n))`).
     """
     out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=out_path.name + ".", suffix=".tmp", dir=out_path.parent)
-    os.close(fd)
     n_anim = 0
     n_rows = 0
-    try:
+    with atomic_path(out_path) as tmp:
         con = sqlite3.connect(tmp, isolation_level=None)
         try:
             con.execute("PRAGMA journal_mode = OFF")
@@ -129,11 +126,4 @@ def export_sqlite(out_path: str | os.PathLike, groups, dbs: list[GroupDatabase],
             con.execute("COMMIT")
         finally:
             con.close()
-        os.replace(tmp, out_path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
     return {"path": str(out_path), "animations": n_anim, "transitions": n_rows, "all": bool(all_pairs)}

@@ -1,0 +1,47 @@
+"""Atomic file output: nothing a user made is ever half-written.
+
+Every export and cache entry is written to a temp file in the target's own folder (same filesystem) and renamed
+onto the target only once complete; on any failure the temp file is removed and the old target is untouched.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temp path beside `path` to write to; rename it onto `path` when the block succeeds."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600; outputs are ordinary, shareable files
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def atomic_write(path: str | os.PathLike, write: Callable, mode: str = "w") -> None:
+    """Call `write(file)` on a temp file opened in `mode` ("w" text as UTF-8, or "wb"), then rename it onto `path`."""
+    with atomic_path(path) as tmp:
+        if "b" in mode:
+            with open(tmp, mode) as f:
+                write(f)
+        else:
+            with open(tmp, mode, encoding="utf-8", newline="") as f:
+                write(f)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    atomic_write(path, lambda f: f.write(text))
