@@ -1,0 +1,152 @@
+"""`mg sweep DIR --out OUTDIR`: the report's threshold experiment (section 3.2) on one skeleton group.
+
+Builds every graph of the grids (default: the report's 10 point-cloud, 100 momentum and 1,000 hybrid graphs),
+measures each (stats of `mg graph --json`, edges per node, the average aligned distance of seeded walks) and writes
+OUTDIR/results.csv, the charts (PNG), OUTDIR/table.md (Figure-8 style), OUTDIR/summary.md (the report's claims with
+verdicts computed from the results) and OUTDIR/info.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from mgcore.cli.common import CLIError, add_data_args, choose_group, load
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sweep", help="reproduce the report's threshold sweep: CSV, charts, table and verdicts",
+                       description="Sweep the point-cloud, momentum and hybrid thresholds (default: the report's "
+                       "grids, 1,110 graphs), measure every graph and its walks, and write results.csv, PNG charts "
+                       "(the report's Figures 4-7, 9, 10 and the density analysis), table.md and summary.md (the "
+                       "report's claims, each with what this data shows).")
+    add_data_args(p)
+    p.add_argument("--out", required=True, metavar="OUTDIR", help="folder for results.csv, charts, table.md, "
+                   "summary.md and info.json (created if missing)")
+    p.add_argument("--seconds", type=float, default=60.0, help="length of each walk in seconds (default 60)")
+    p.add_argument("--seed", type=int, default=0, help="first walk seed; walks use SEED..SEED+WALKS-1 (default 0)")
+    p.add_argument("--walks", type=int, default=5, help="walks (seeds) per graph (default 5)")
+    p.add_argument("--policy", choices=("uniform", "weighted"), default="uniform",
+                   help="walk choice at each node, as `mg walk` (default uniform)")
+    p.add_argument("--modes", default=None, help="comma list of pointcloud, momentum, hybrid (default: all three)")
+    p.add_argument("--pc", default=None, metavar="SPEC",
+                   help="point-cloud thresholds in m²: start:stop:step (inclusive) or a,b,c "
+                   "(default 0.003:0.030:0.003)")
+    p.add_argument("--lin", default=None, metavar="SPEC",
+                   help="linear momentum thresholds in kg·m/s (default 10:100:10)")
+    p.add_argument("--ang", default=None, metavar="SPEC",
+                   help="angular momentum thresholds in kg·m²/s (default 1.5:15:1.5)")
+    p.add_argument("--grid", default=None, metavar="FILE",
+                   help="TOML or JSON file with keys modes, pc, lin, ang (lists, \"start:stop:step\" strings or "
+                   "{start, stop, step} tables); flags override it")
+    p.add_argument("--no-charts", action="store_true", help="skip the PNG charts")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from mgcore.cli.build import add_db_args
+
+    add_db_args(p, memory=False)  # --window, --weights, --cache: the same database `mg graph` uses
+    p.add_argument("--no-cache", action="store_true",
+                   help="build the distance database here instead of using the cache (for timing the whole sweep)")
+    p.set_defaults(func=run)
+
+
+def grid_from_args(args: argparse.Namespace):
+    from mgcore.sweep import REPORT_GRID, GridError, load_grid_file, make_grid, parse_modes, parse_values
+
+    try:
+        axes = load_grid_file(args.grid) if args.grid else {}
+        if args.modes is not None:
+            axes["modes"] = parse_modes(args.modes)
+        for name in ("pc", "lin", "ang"):
+            spec = getattr(args, name)
+            if spec is not None:
+                axes[name] = parse_values(spec, f"--{name}")
+        return make_grid(REPORT_GRID, **axes)
+    except GridError as exc:
+        raise CLIError(str(exc)) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from mgcore.body import build_body, compute_momentum
+    from mgcore.sweep import group_database, run_sweep
+    from mgcore.sweep_report import evaluate_claims, write_outputs
+
+    t_start = time.perf_counter()
+    grid = grid_from_args(args)
+    if not args.seconds > 0:
+        raise CLIError(f"--seconds must be > 0, got {args.seconds}")
+    if args.walks < 1:
+        raise CLIError(f"--walks must be >= 1, got {args.walks}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise CLIError(f"{out}: exists and is not a folder")
+
+    t0 = time.perf_counter()
+    result = load(args)
+    group = choose_group(result, args.group)
+    t1 = time.perf_counter()
+    body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
+    momentum = compute_momentum(group, body)
+    t2 = time.perf_counter()
+    from mgcore.cli.build import params_from_args
+
+    try:
+        db = group_database(group, body, momentum, params=params_from_args(args), cache_dir=args.cache,
+                            use_cache=not args.no_cache)
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
+    t3 = time.perf_counter()
+
+    seeds = list(range(args.seed, args.seed + args.walks))
+    progress, finish = _progress(len(grid), quiet=args.no_progress)
+    try:
+        res = run_sweep(db, group, grid, seconds=args.seconds, seeds=seeds, policy=args.policy, progress=progress)
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
+    finally:
+        finish()
+    res.info["path"] = str(Path(args.dir).resolve()) if args.dir else "built-in data set"
+    res.timings = {"load_s": t1 - t0, "momentum_s": t2 - t1, "database_s": t3 - t2, **res.timings}
+    res.timings["total_s"] = time.perf_counter() - t_start
+    t4 = time.perf_counter()
+    try:
+        files = write_outputs(res, out, charts=not args.no_charts, title=f"Sweep summary: {Path(args.dir or '.').name}")
+    except OSError as exc:
+        raise CLIError(f"{out}: {exc.strerror or exc}") from None
+    t_out = time.perf_counter() - t4
+
+    claims = evaluate_claims(res.table)
+    plural = "s" if len(res) != 1 else ""
+    print(f"{len(res)} graph{plural} ({', '.join(f'{m} {grid.count(m)}' for m in grid.modes)}) on group {group.id}, "
+          f"{group.n_frames} frames; {len(seeds)} walks of {args.seconds:g} s each")
+    tm = res.timings
+    print("time: " + ", ".join(f"{k.removesuffix('_s')} {v:.2f} s" for k, v in tm.items())
+          + f"; writing outputs {t_out:.2f} s")
+    for c in claims:
+        print(f"  [{c.verdict}] {c.statement}")
+    for key in ("results", "table", "summary"):
+        print(f"wrote {files[key]}")
+    n_charts = sum(1 for k in files if k.startswith("chart_"))
+    if n_charts:
+        print(f"wrote {n_charts} charts in {out}")
+    return 0
+
+
+def _progress(total: int, quiet: bool):
+    """(callback(done, total), finish()) driving a rich progress bar on stderr, or no-ops."""
+    if quiet or not sys.stderr.isatty():
+        return None, lambda: None
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("graphs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                   console=Console(stderr=True), transient=True)
+    task = bar.add_task("sweep", total=total)
+    bar.start()
+
+    def update(done: int, _total: int) -> None:
+        bar.update(task, completed=done)
+
+    return update, bar.stop
