@@ -288,8 +288,12 @@ def _summary(groups_info: list[dict], seconds: float, cache_dir: Path) -> dict:
 
 def load_or_build(groups, params: DatabaseParams | None = None, *, cache_dir=None, momenta=None,
                   progress: Callable[[int, int, int], None] | None = None, warn: Callable[[str], None] = _warn,
-                  file_hashes: dict[str, str] | None = None) -> tuple[list[GroupDatabase], dict]:
+                  file_hashes: dict[str, str] | None = None,
+                  builder: Callable | None = None) -> tuple[list[GroupDatabase], dict]:
     """The databases of `groups` (MotionGroups or a LoadResult), from the cache where a valid entry exists.
+
+    `builder` (default `distance.build_database`, same signature) computes a missing entry: `mg build --scheduler`
+    and `--device` pass the Dask or GPU builder, whose results equal the default's, so they share cache entries.
 
     `momenta` (optional, one mgcore.body.Momentum per group) skips recomputing momentum; otherwise it comes from
     build_body(skeleton, params.mass_kg, params.body_table) and compute_momentum(..., params.momentum_method).
@@ -319,7 +323,7 @@ def load_or_build(groups, params: DatabaseParams | None = None, *, cache_dir=Non
         body = build_body(group.skeleton, mass_kg=params.mass_kg, table=params.body_table)
         mom = momenta[gi] if momenta is not None else compute_momentum(group, body, method=params.momentum_method)
         cb = None if progress is None else (lambda done, total, gi=gi: progress(gi, done, total))
-        db = build_database(group, mom, window=params.window, weights=params.weights, body=body,
+        db = (builder or build_database)(group, mom, window=params.window, weights=params.weights, body=body,
                             max_memory_bytes=params.max_memory_bytes, progress=cb, caps=params.caps)
         db.seconds = time.perf_counter() - t1
         try:
@@ -357,8 +361,8 @@ def folder_key(path, params: DatabaseParams, file_hashes: dict[str, str] | None 
 
 def build_folder(path, params: DatabaseParams | None = None, *, cache_dir=None,
                  progress: Callable[[int, int, int], None] | None = None, warn: Callable[[str], None] = _warn,
-                 load: Callable | None = None) -> tuple[list[GroupDatabase], dict]:
-    """`mg build`: the databases of every group in the BVH folder `path`.
+                 load: Callable | None = None, builder: Callable | None = None) -> tuple[list[GroupDatabase], dict]:
+    """`mg build`: the databases of every group in the BVH folder `path` (`builder` as in load_or_build).
 
     An unchanged folder with valid entries loads without parsing BVH. Otherwise the folder is loaded (`load()` if
     given, else load_motions(path, params.fps, params.scale)) and `load_or_build` rebuilds only the groups whose
@@ -388,7 +392,8 @@ def build_folder(path, params: DatabaseParams | None = None, *, cache_dir=None,
         result = load_motions(path, fps=params.fps, scale=params.scale)
     else:
         result = load()
-    dbs, info = load_or_build(result, params, cache_dir=root, progress=progress, warn=warn, file_hashes=hashes)
+    dbs, info = load_or_build(result, params, cache_dir=root, progress=progress, warn=warn, file_hashes=hashes,
+                               builder=builder)
     info["seconds"] = time.perf_counter() - t0
     try:
         text = json.dumps({"format": FORMAT_VERSION, "keys": info["keys"], "groups": info["groups"]},

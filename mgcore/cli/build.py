@@ -64,9 +64,16 @@ def cached_databases(args: argparse.Namespace, *, show_progress: bool = True):
         loaded["result"] = load(args)
         return loaded["result"]
 
+    from mgcore.distributed import build_with_args, wants_scale
+
+    builder = None
+    if wants_scale(args):  # --scheduler / --device (mg build only): the Dask or GPU builder, identical results
+        def builder(group, momentum, **kwargs):
+            return build_with_args(args, group, momentum, **kwargs)
+
     with _progress(show_progress) as cb:
         try:
-            dbs, info = build_folder(path, params, cache_dir=args.cache, progress=cb, load=do_load)
+            dbs, info = build_folder(path, params, cache_dir=args.cache, progress=cb, load=do_load, builder=builder)
         except ValueError as exc:
             raise CLIError(str(exc)) from None
     return loaded.get("result"), dbs, info
@@ -111,6 +118,9 @@ def register(sub) -> None:
                        "candidates (local minima). Results are cached by file contents and parameters.")
     add_data_args(p)
     add_db_args(p)
+    from mgcore.distributed import add_scale_args  # stdlib-only import: keeps `mg --help` fast
+
+    add_scale_args(p)
     p.add_argument("--json", action="store_true",
                    help="print JSON: groups (frames, pairs, seconds), pairs, seconds, pairs_per_s, cache_path, cached")
     p.set_defaults(func=run)

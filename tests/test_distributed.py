@@ -1,0 +1,235 @@
+"""mgcore.distributed: the database built on a dask LocalCluster of 2 worker processes equals the single-process
+build bit for bit, survives a failing task and a dying worker, and reports bad schedulers clearly."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mgcore import distance
+from mgcore.distributed import (
+    SchedulerError,
+    add_scale_args,
+    build_database_distributed,
+    build_from_arrays_distributed,
+    build_with_args,
+    dask_client,
+    group_tasks,
+    parse_scheduler,
+    single_process_plan,
+    wants_scale,
+)
+
+distributed = pytest.importorskip("distributed")
+cloudpickle = pytest.importorskip("cloudpickle")
+# The fault-injection hooks below are defined here; workers cannot import this test module, so ship it by value.
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+BLOCK = 128  # small tiles: 4 × 4 of them on games105's 469 frames, with edges inside and across clips
+
+
+@pytest.fixture(scope="module")
+def client():
+    with dask_client("local:2") as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def inputs(games105_30fps):
+    from mgcore.body import build_body, compute_momentum
+
+    group = games105_30fps
+    momentum = compute_momentum(group, build_body(group.skeleton))
+    positions = group.world_pos_m[:, group.joint_mask]
+    arrays = (positions, np.ones(positions.shape[1]), group.clip_ranges, distance.default_window(group.fps),
+              momentum.linear, momentum.angular)
+    return group, momentum, arrays
+
+
+@pytest.fixture(scope="module")
+def reference(inputs):
+    """The single-process candidate build with the same tiles."""
+    return distance.build_from_arrays(*inputs[2], block=BLOCK, dense=False)
+
+
+def assert_same_candidates(ref, got):
+    for kind in distance.CANDIDATE_KINDS:
+        a, b = ref.candidates[kind].arrays(), got.candidates[kind].arrays()
+        assert len(a["a"]) > 0
+        for name in a:
+            assert np.array_equal(a[name], b[name]), f"{kind}.{name} differs"
+
+
+class FailOnce:
+    """Raises on the first tile of the first attempt; a flag file remembers it across tasks and processes."""
+
+    def __init__(self, flag: Path, kill: bool = False):
+        self.flag = str(flag)
+        self.kill = kill
+
+    def __call__(self, tile):
+        try:
+            fd = os.open(self.flag, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            return
+        os.close(fd)
+        if self.kill:
+            os._exit(1)  # the worker process dies mid-task, as a crashed or pre-empted node would
+        raise RuntimeError(f"injected failure in tile {tile}")
+
+
+def test_candidates_bit_identical_to_single_process(client, inputs, reference):
+    progress = []
+    got = build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, dense=False,
+                                        task_pairs=2 * BLOCK * BLOCK, progress=lambda d, t: progress.append((d, t)))
+    assert_same_candidates(reference, got)
+    assert got.dense is None and got.window == reference.window and got.n_frames == reference.n_frames
+    n = reference.n_frames
+    tasks = group_tasks(single_process_plan(n, reference.window, 2e9, BLOCK, False)[1], 2 * BLOCK * BLOCK)
+    assert len(tasks) > 4 and len(progress) == len(tasks) and progress[-1] == (n * n, n * n)
+    assert [d for d, _ in progress] == sorted(d for d, _ in progress)
+
+
+def test_build_database_through_scheduler_address_identical_including_dense(client, inputs):
+    group, momentum, _ = inputs
+    ref = distance.build_database(group, momentum)  # small enough to be dense by default
+    # A second client connecting to the running cluster's address: the `--scheduler tcp://HOST:PORT` path.
+    got = build_database_distributed(group, momentum, scheduler=client.scheduler.address)
+    assert ref.mode == got.mode == "dense"
+    for name in distance.FIELDS:
+        assert np.array_equal(ref.dense[name], got.dense[name], equal_nan=True), name
+    assert_same_candidates(ref, got)
+    assert got.group_id == group.id and got.weights == "uniform"
+
+
+def test_failed_task_is_retried_and_result_identical(client, inputs, reference, tmp_path):
+    hook = FailOnce(tmp_path / "failed")
+    got = build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, dense=False,
+                                        task_pairs=4 * BLOCK * BLOCK, before_tile=hook)
+    assert (tmp_path / "failed").exists()  # it really failed once
+    assert_same_candidates(reference, got)
+
+
+def test_without_retries_the_failure_surfaces(client, inputs, tmp_path):
+    with pytest.raises(RuntimeError, match="injected failure"):
+        build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, dense=False, retries=0,
+                                      before_tile=FailOnce(tmp_path / "failed"))
+
+
+def test_worker_dying_mid_task_loses_nothing(client, inputs, reference, tmp_path):
+    hook = FailOnce(tmp_path / "killed", kill=True)
+    got = build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, dense=False,
+                                        task_pairs=4 * BLOCK * BLOCK, before_tile=hook)
+    assert (tmp_path / "killed").exists()
+    assert_same_candidates(reference, got)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 300), block=st.integers(1, 400), per_task=st.integers(1, 50_000),
+       dense=st.booleans())
+def test_plan_covers_every_pair_once(n, block, per_task, dense):
+    is_dense, blocks, ws, _ = single_process_plan(n, 10, 2e9, block, dense)
+    assert is_dense == dense
+    tasks = group_tasks(blocks, per_task)
+    assert [t for task in tasks for t in task] == blocks and all(tasks)
+    cover = np.zeros((n, n), np.int64)
+    for (i0, i1), (j0, j1) in blocks:
+        assert i1 - i0 <= ws[0] and j1 - j0 <= ws[1]
+        cover[i0:i1, j0:j1] += 1
+    assert np.all(cover == 1)
+
+
+def test_parse_scheduler():
+    assert parse_scheduler("local:3") == ("local", 3)
+    assert parse_scheduler("tcp://10.0.0.5:8786") == ("address", "tcp://10.0.0.5:8786")
+    for bad in ("local", "local:0", "local:x", "10.0.0.5:8786"):
+        with pytest.raises(SchedulerError, match="--scheduler"):
+            parse_scheduler(bad)
+
+
+def test_unreachable_scheduler_names_the_address():
+    with pytest.raises(SchedulerError, match=r"tcp://127\.0\.0\.1:9 within 1 s"):
+        with dask_client("tcp://127.0.0.1:9", timeout_s=1):
+            pass
+
+
+def test_cli_build_with_scheduler(client, inputs):
+    group, momentum, _ = inputs
+    parser = argparse.ArgumentParser()
+    add_scale_args(parser)
+    got = build_with_args(parser.parse_args(["--scheduler", client.scheduler.address]), group, momentum,
+                          max_memory_bytes=1e6)  # too small for dense: candidates, 58-frame tiles
+    ref = distance.build_database(group, momentum, max_memory_bytes=1e6)
+    assert got.mode == ref.mode == "candidates"
+    # The budget also caps the candidates (1,000 per kind here): the momentum cut must fall where it falls in the
+    # single-process build, which depends on taking the tiles in the same order.
+    assert "m" in ref.caps and got.caps == ref.caps
+    assert_same_candidates(ref, got)
+
+
+def test_cli_args_and_errors(inputs):
+    from mgcore.cli.common import CLIError
+
+    parser = argparse.ArgumentParser()
+    add_scale_args(parser)
+    args = parser.parse_args([])
+    assert args.scheduler is None and args.device == "cpu" and not wants_scale(args)
+    assert wants_scale(parser.parse_args(["--scheduler", "local:2"]))
+    assert wants_scale(parser.parse_args(["--device", "cuda"]))
+    group, momentum, _ = inputs
+    with pytest.raises(CLIError, match="local:N"):
+        build_with_args(parser.parse_args(["--scheduler", "local:zero"]), group, momentum)
+    with pytest.raises(CLIError, match="unknown device"):
+        build_with_args(parser.parse_args(["--device", "tpu"]), group, momentum)
+    with pytest.raises(CLIError, match="127.0.0.1:9"):
+        build_with_args(parser.parse_args(["--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "1"]),
+                        group, momentum)
+
+
+def test_workers_without_the_device_fail_before_any_work(client, inputs):
+    from mgcore.gpu import DeviceUnavailableError
+
+    try:
+        import torch
+
+        if torch.cuda.is_available():
+            pytest.skip("a CUDA GPU is present")
+    except ImportError:
+        pass
+    with pytest.raises(DeviceUnavailableError, match="a Dask worker cannot use cuda:0"):
+        build_from_arrays_distributed(*inputs[2], client=client, device="cuda")
+
+
+def test_torch_kernel_on_workers_gives_the_same_candidates(client, inputs):
+    pytest.importorskip("torch", reason="PyTorch is optional (the gpu extra)")
+    ref = distance.build_from_arrays(*inputs[2], max_memory_bytes=1e6)  # with a budget cut
+    got = build_from_arrays_distributed(*inputs[2], client=client, device="torch-cpu", max_memory_bytes=1e6)
+    assert got.caps == ref.caps
+    for kind in distance.CANDIDATE_KINDS:
+        assert np.array_equal(ref.candidates[kind].a, got.candidates[kind].a)
+        assert np.array_equal(ref.candidates[kind].b, got.candidates[kind].b)
+
+
+def test_mg_build_scheduler_writes_the_same_cache_entry(shared_bvh, tmp_path, capsys):
+    """`mg build --scheduler local:2` end to end: the cache entry it writes equals the single-process one."""
+    import json
+
+    from mgcore.cache import load_database
+    from mgcore.cli import main
+
+    entries = {}
+    for name, extra in (("single", []), ("dask", ["--scheduler", "local:2"])):
+        cache = tmp_path / name
+        assert main(["build", str(shared_bvh / "games105"), "--cache", str(cache), "--json", *extra]) == 0
+        info = json.loads(capsys.readouterr().out)
+        assert info["cached"] is False
+        (manifest,) = cache.glob("db-*.json")
+        entries[name] = load_database(cache, manifest.stem[3:])
+    assert_same_candidates(entries["single"], entries["dask"])
