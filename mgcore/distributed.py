@@ -62,7 +62,8 @@ def dask_client(scheduler: str, *, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S)
 
     kind, value = parse_scheduler(scheduler)
     if kind == "local":
-        cluster = LocalCluster(n_workers=int(value), threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(n_workers=int(value), threads_per_worker=1, processes=True,
+                               dashboard_address=":0")  # any free port: never clash with a running cluster
         with cluster, Client(cluster) as client:
             yield client
         return
