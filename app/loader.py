@@ -56,13 +56,10 @@ def load_data(folder: Path, *, fps: float = 30.0, scale: float | None = None, gr
     if not result.groups:
         bad = f" ({len(result.errors)} unreadable: {result.errors[0]})" if result.errors else ""
         raise LoadFailure(f"{folder}: no loadable BVH clip{bad}")
-    if group_id is None:
-        group = max(result.groups, key=lambda g: g.n_frames)
-    else:
-        matches = [g for g in result.groups if g.id == group_id]
-        if not matches:
-            raise LoadFailure(f"no skeleton group {group_id}; groups are {[g.id for g in result.groups]}")
-        group = matches[0]
+    try:
+        group = result.select_group(group_id)
+    except ValueError as exc:
+        raise LoadFailure(str(exc)) from None
     progress(0.05, "body model and momenta")
     body = build_body(group.skeleton, mass_kg=mass_kg, table=body_table)
     momentum = compute_momentum(group, body)

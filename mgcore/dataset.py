@@ -99,6 +99,17 @@ class LoadResult:
     errors: list[LoadError]
     root: str
 
+    def select_group(self, group_id: int | None = None) -> MotionGroup:
+        """Group `group_id`, or the group with the most frames. ValueError (naming the ids there are) otherwise."""
+        if not self.groups:
+            raise ValueError(f"{self.root}: no loadable BVH clip")
+        if group_id is None:
+            return max(self.groups, key=lambda g: g.n_frames)
+        for g in self.groups:
+            if g.id == group_id:
+                return g
+        raise ValueError(f"no skeleton group {group_id}; groups are {[g.id for g in self.groups]}")
+
 
 @dataclass
 class _Clip:

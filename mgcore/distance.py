@@ -672,7 +672,7 @@ def build_from_arrays(positions_m, weights, clip_ranges, window: int, linear, an
         dense_ok = bool(dense)
     total = n * n
     done = 0
-    mats = None
+    mats = acc = None
     if dense_ok:
         # Blocks of whole rows: the outputs are C-contiguous slices of the dense matrices.
         mats = {f: np.empty((n, n), np.float32) for f in FIELDS}
@@ -695,13 +695,7 @@ def build_from_arrays(positions_m, weights, clip_ranges, window: int, linear, an
         if progress is not None:
             progress(done, total)
     del workspace
-    if mats is not None:
-        candidates = extract_candidates(mats, inp, (0, n), (0, n), (0, n), (0, n), caps)
-    else:
-        candidates = acc.tables()
-        caps = acc.caps
-    return GroupDatabase(window=inp.window, n_frames=n, clip_ranges=inp.clip_ranges, dense=mats,
-                         candidates=candidates, caps=caps, seconds=time.perf_counter() - t0)
+    return finish_database(inp, n, mats, acc, caps, t0)
 
 
 def build_database(group, momentum, *, window: int | None = None, weights: str = "uniform", body=None,
@@ -757,3 +751,15 @@ def pair_distance(positions_m, weights, clip_ranges, window: int, linear, angula
     lin = float(np.linalg.norm(np.asarray(linear)[i] - rot @ np.asarray(linear)[j]))
     ang = float(np.linalg.norm(np.asarray(angular)[i] - rot @ np.asarray(angular)[j]))
     return {"D": d, "theta": theta, "x0": x0, "z0": z0, "lin": lin, "ang": ang}
+
+
+def finish_database(inp: KernelInputs, n: int, mats: dict | None, acc, caps: dict, t0: float) -> GroupDatabase:
+    """The GroupDatabase of a finished build (single-process, Dask or GPU): candidates extracted from the dense
+    matrices `mats`, or, without them, those the accumulator `acc` kept (with the caps its budget tightened)."""
+    if mats is not None:
+        candidates = extract_candidates(mats, inp, (0, n), (0, n), (0, n), (0, n), caps)
+    else:
+        candidates = acc.tables()
+        caps = acc.caps
+    return GroupDatabase(window=inp.window, n_frames=n, clip_ranges=inp.clip_ranges, dense=mats,
+                         candidates=candidates, caps=caps, seconds=time.perf_counter() - t0)

@@ -247,7 +247,7 @@ def build_from_arrays_distributed(positions_m, weights, clip_ranges, window: int
     import numpy as np
     from distributed import as_completed
 
-    from mgcore.distance import DEFAULT_CAPS, FIELDS, GroupDatabase, extract_candidates, prepare_kernel
+    from mgcore.distance import DEFAULT_CAPS, FIELDS, finish_database, prepare_kernel
     from mgcore.gpu import normalize_device
 
     t0 = time.perf_counter()
@@ -305,13 +305,7 @@ def build_from_arrays_distributed(positions_m, weights, clip_ranges, window: int
         while next_submit < len(tasks) and len(running) < window_tasks and next_submit - next_take < 2 * window_tasks:
             submit(next_submit)
             next_submit += 1
-    if mats is not None:
-        candidates = extract_candidates(mats, inp, (0, n), (0, n), (0, n), (0, n), caps)
-    else:
-        candidates = acc.tables()
-        caps = acc.caps
-    return GroupDatabase(window=inp.window, n_frames=n, clip_ranges=inp.clip_ranges, dense=mats,
-                         candidates=candidates, caps=caps, seconds=time.perf_counter() - t0)
+    return finish_database(inp, n, mats, acc, caps, t0)
 
 
 def build_database_distributed(group, momentum, *, scheduler: str | None = None, client=None,

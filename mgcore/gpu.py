@@ -30,7 +30,7 @@ from mgcore.distance import (
     GroupDatabase,
     KernelInputs,
     default_window,
-    extract_candidates,
+    finish_database,
     point_cloud_weights,
     prepare_kernel,
 )
@@ -278,13 +278,7 @@ def build_from_arrays_torch(positions_m, weights, clip_ranges, window: int, line
         done += (rows[1] - rows[0]) * (cols[1] - cols[0])
         if progress is not None:
             progress(done, n * n)
-    if mats is not None:
-        candidates = extract_candidates(mats, inp, (0, n), (0, n), (0, n), (0, n), caps)
-    else:
-        candidates = acc.tables()
-        caps = acc.caps
-    return GroupDatabase(window=inp.window, n_frames=n, clip_ranges=inp.clip_ranges, dense=mats,
-                         candidates=candidates, caps=caps, seconds=time.perf_counter() - t0)
+    return finish_database(inp, n, mats, acc, caps, t0)
 
 
 def build_database_gpu(group, momentum, *, device: str = "cuda", window: int | None = None, weights: str = "uniform",

@@ -518,15 +518,7 @@ def prepare(path: str | os.PathLike, *, fps: float = 30.0, scale: float | None =
 
     t0 = time.perf_counter()
     result = load_motions(path, fps=fps, scale=scale)
-    if not result.groups:
-        raise ValueError(f"{path}: no loadable BVH clip")
-    if group_id is None:
-        group = max(result.groups, key=lambda g: g.n_frames)
-    else:
-        found = [g for g in result.groups if g.id == group_id]
-        if not found:
-            raise ValueError(f"no skeleton group {group_id}; groups are {[g.id for g in result.groups]}")
-        group = found[0]
+    group = result.select_group(group_id)
     t1 = time.perf_counter()
     body = build_body(group.skeleton, mass_kg=mass_kg, table=body_table)
     momentum = compute_momentum(group, body)

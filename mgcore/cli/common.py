@@ -68,12 +68,10 @@ def load(args: argparse.Namespace, *, quiet: bool = False):
 
 def choose_group(result, group_id: int | None):
     """The requested group, or the one with the most frames."""
-    if group_id is None:
-        return max(result.groups, key=lambda g: g.n_frames)
-    for g in result.groups:
-        if g.id == group_id:
-            return g
-    raise CLIError(f"no skeleton group {group_id}; groups are {[g.id for g in result.groups]}")
+    try:
+        return result.select_group(group_id)
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
 
 
 def print_json(obj) -> None:
