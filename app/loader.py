@@ -18,6 +18,27 @@ class LoadFailure(Exception):
     """The data could not be loaded: one line for the UI and the terminal."""
 
 
+
+@dataclass
+class SessionOptions:
+    """What a walk session is made from: the data, the body, the database and the graph (shared by the viewer's and
+    the recorder's options, which add how the session is shown)."""
+
+    folder: Path
+    seed: int = 0
+    mode: str = "hybrid"
+    pc: float | None = None
+    lin: float | None = None
+    ang: float | None = None
+    scale: float | None = None
+    group: int | None = None
+    body: str = "male"
+    mass: float = 75.0
+    use_cache: bool = True
+    window: int | None = None
+    weights: str = "uniform"
+    cache_dir: Path | None = None
+
 @dataclass
 class LoadedData:
     folder: Path

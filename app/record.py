@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.loader import SessionOptions
 from app.state import MODES, AppState
 from mgcore.atomic import atomic_write_text
 
@@ -26,30 +27,16 @@ class RecordError(Exception):
 
 
 @dataclass
-class RecordOptions:
-    folder: Path
+class RecordOptions(SessionOptions):
     seconds: float = 10.0
-    seed: int = 0
-    mode: str = "hybrid"
-    pc: float | None = None
-    lin: float | None = None
-    ang: float | None = None
     size: tuple[int, int] = (1280, 720)
-    fps: float = 30.0
+    fps: float = 30.0  # recording rate
     ui: bool = True
     out: Path = Path("record")
     mp4: Path | None = None
     script: list[dict] = field(default_factory=list)
     script_path: str | None = None
-    data_fps: float = 30.0
-    scale: float | None = None
-    group: int | None = None
-    body: str = "male"
-    mass: float = 75.0
-    use_cache: bool = True
-    window: int | None = None
-    weights: str = "uniform"
-    cache_dir: Path | None = None
+    data_fps: float = 30.0  # the motion's working rate
 
 
 def parse_size(text: str) -> tuple[int, int]:

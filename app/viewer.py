@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.loader import SessionOptions
 from app.state import AppState
 
 DISPLAY_HINT = ("no display: the viewer needs a window (set DISPLAY, run it on a desktop or under `xvfb-run mg view`,"
@@ -31,28 +32,14 @@ class ViewerError(Exception):
 
 
 @dataclass
-class ViewerOptions:
-    folder: Path
+class ViewerOptions(SessionOptions):
     size: tuple[int, int] = (1280, 720)
     frames: int | None = None
     screenshot: Path | None = None
     vsync: bool = True
-    seed: int = 0
-    mode: str = "hybrid"
-    pc: float | None = None
-    lin: float | None = None
-    ang: float | None = None
-    fps: float = 30.0
-    scale: float | None = None
-    group: int | None = None
-    body: str = "male"
-    mass: float = 75.0
-    use_cache: bool = True
-    window: int | None = None
-    weights: str = "uniform"
+    fps: float = 30.0  # the motion's working rate
     show_ui: bool = True
     stats_out: Path | None = None   # bench: write the frame-time breakdown as JSON
-    cache_dir: Path | None = None
 
 
 class _Loader(threading.Thread):
