@@ -85,6 +85,17 @@ class BVHFile:
         return cols
 
 
+def find_bvh_files(path: str | os.PathLike) -> list[Path]:
+    """A file → [file]; a folder → every *.bvh below it (case-insensitive), sorted. Cheap (no scipy): the
+    cache-hit path of `mg build` hashes these files before deciding whether anything needs loading."""
+    path = Path(path)
+    if path.is_file():
+        return [path]
+    if not path.is_dir():
+        raise FileNotFoundError(f"{path}: no such file or folder")
+    return sorted(p for p in path.rglob("*") if p.suffix.lower() == ".bvh" and p.is_file())
+
+
 def read_bvh(path: str | os.PathLike) -> BVHFile:
     path = Path(path)
     try:

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from mgcore.atomic import atomic_write, atomic_write_text
+from mgcore.bvh import find_bvh_files
 from mgcore.distance import (
     CANDIDATE_KINDS,
     DEFAULT_CAPS,
@@ -336,22 +337,11 @@ def load_or_build(groups, params: DatabaseParams | None = None, *, cache_dir=Non
     return dbs, {**_summary(infos, time.perf_counter() - t0, root), "keys": keys}
 
 
-def _bvh_files(path) -> list[Path]:
-    """The files mgcore.dataset.find_bvh_files lists (a file, or every *.bvh below a folder, sorted), without
-    importing the loader (scipy): the cache-hit path of `mg build` must stay well under a second."""
-    path = Path(path)
-    if path.is_file():
-        return [path]
-    if not path.is_dir():
-        raise FileNotFoundError(f"{path}: no such file or folder")
-    return sorted(p for p in path.rglob("*") if p.suffix.lower() == ".bvh" and p.is_file())
-
-
 def folder_key(path, params: DatabaseParams, file_hashes: dict[str, str] | None = None) -> str:
     """Key of a folder: every BVH file's bytes (what load_motions would read) and the parameters."""
     file_hashes = {} if file_hashes is None else file_hashes
     entries = []
-    for p in _bvh_files(path):
+    for p in find_bvh_files(path):
         s = str(Path(p).resolve())
         if s not in file_hashes:
             file_hashes[s] = file_sha256(p)

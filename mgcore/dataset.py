@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mgcore.bvh import BVHError, BVHFile, Skeleton, read_bvh
+from mgcore.bvh import BVHError, BVHFile, Skeleton, find_bvh_files, read_bvh
 from mgcore.kinematics import euler_to_quat, forward_kinematics, resample, rest_pose_positions
 
 # metres per file unit, by name (METHOD.md §5: CMU is (1/0.45)·2.54/100).
@@ -120,16 +120,6 @@ class _Clip:
     local_quat: np.ndarray
     offsets_m: np.ndarray
     warnings: list[str]
-
-
-def find_bvh_files(path: str | os.PathLike) -> list[Path]:
-    """A file → [file]; a folder → every *.bvh below it (case-insensitive), sorted."""
-    path = Path(path)
-    if path.is_file():
-        return [path]
-    if not path.is_dir():
-        raise FileNotFoundError(f"{path}: no such file or folder")
-    return sorted(p for p in path.rglob("*") if p.suffix.lower() == ".bvh" and p.is_file())
 
 
 def detect_scale(skeleton: Skeleton) -> tuple[float, float]:
