@@ -379,17 +379,23 @@ def _claim_momentum_worse(t: dict, ok: np.ndarray) -> Claim:
         {"best_momentum": best_m, "best_pointcloud": best_p, "worst_pointcloud": worst_p, "ratio": ratio})
 
 
-def _claim_hybrid_vs_momentum(t: dict, ok: np.ndarray) -> Claim:
-    hyb, mom = _sel(t, "hybrid"), _sel(t, "momentum")
+def _compare_hybrid(t: dict, ok: np.ndarray, other: str, matcher):
+    """Hybrid's average distance against mode `other`: the best usable graph of each (rows and values), the
+    reduction best against best among usable graphs and among all graphs, each hybrid graph's matched-threshold
+    `other` graph (`matcher`, −1 for none), the mask of pairs usable on both sides, and their reductions."""
+    hyb, oth = _sel(t, "hybrid"), _sel(t, other)
     rh, best_h = _best(t, hyb[ok[hyb]])
-    rm, best_m = _best(t, mom[ok[mom]])
-    _, best_h_all = _best(t, hyb)
-    _, best_m_all = _best(t, mom)
-    red = _reduction(best_h, best_m)
-    red_all = _reduction(best_h_all, best_m_all)
-    match = _matched_momentum(t, hyb)
+    ro, best_o = _best(t, oth[ok[oth]])
+    red_all = _reduction(_best(t, hyb)[1], _best(t, oth)[1])
+    match = matcher(t, hyb)
     both = (match >= 0) & ok[hyb] & ok[np.maximum(match, 0)]
-    per = np.array([_reduction(t["walk_mean_D"][h], t["walk_mean_D"][m]) for h, m in zip(hyb[both], match[both])])
+    walk = t["walk_mean_D"]
+    per = np.array([_reduction(walk[h], walk[o]) for h, o in zip(hyb[both], match[both])])
+    return rh, best_h, ro, best_o, _reduction(best_h, best_o), red_all, match, both, per
+
+
+def _claim_hybrid_vs_momentum(t: dict, ok: np.ndarray) -> Claim:
+    rh, best_h, rm, best_m, red, red_all, _, _, per = _compare_hybrid(t, ok, "momentum", _matched_momentum)
     rep = REPORT["hybrid_vs_momentum_distance_pct"]
     return Claim(
         "hybrid_vs_momentum_distance", f"Hybrid cuts the average distance against pure momentum by up to {rep:g} % "
@@ -404,16 +410,8 @@ def _claim_hybrid_vs_momentum(t: dict, ok: np.ndarray) -> Claim:
 
 
 def _claim_hybrid_vs_pc(t: dict, ok: np.ndarray) -> Claim:
-    hyb, pc = _sel(t, "hybrid"), _sel(t, "pointcloud")
-    rh, best_h = _best(t, hyb[ok[hyb]])
-    rp, best_p = _best(t, pc[ok[pc]])
-    _, best_h_all = _best(t, hyb)
-    _, best_p_all = _best(t, pc)
-    red = _reduction(best_h, best_p)
-    red_all = _reduction(best_h_all, best_p_all)
-    match = _matched_pc(t, hyb)
-    both = (match >= 0) & ok[hyb] & ok[np.maximum(match, 0)]
-    per = np.array([_reduction(t["walk_mean_D"][h], t["walk_mean_D"][p]) for h, p in zip(hyb[both], match[both])])
+    hyb = _sel(t, "hybrid")
+    rh, best_h, rp, best_p, red, red_all, match, both, per = _compare_hybrid(t, ok, "pointcloud", _matched_pc)
     cov = _matched_ratios(t, hyb, match, ok, "coverage")
     nodes = _matched_ratios(t, hyb, match, ok, "nodes")
     rep = REPORT["hybrid_vs_pc_distance_pct"]
