@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 
 # Order is the order of `mg --help`.
@@ -24,8 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="<command>")
     sub.required = True
     for name in COMMANDS:
-        if importlib.util.find_spec(f"mgcore.cli.{name}") is not None:  # tests/test_cli.py checks all are present
-            importlib.import_module(f"mgcore.cli.{name}").register(sub)
+        importlib.import_module(f"mgcore.cli.{name}").register(sub)
     return parser
 
 

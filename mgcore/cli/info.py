@@ -90,15 +90,15 @@ def run(args: argparse.Namespace) -> int:
         for w in g["warnings"]:
             console.print(f"  warning: {w}", markup=False)
     console.print(f"body: {info['body']['mass_kg']:g} kg, Plagenhoef 1983 {info['body']['table']} table")
-    if True:  # the body is short: always list each bone's segment, mass, length and radius
-        segs = info["body"]["segments"]
-        for gid, rows in (segs.items() if isinstance(segs, dict) else [("", segs)]):
-            bt = Table(title=f"body segments {('group ' + gid) if gid else ''}", title_justify="left")
-            for col in rows[0] if rows else ():
-                bt.add_column(str(col))
-            for r in rows:
-                bt.add_row(*[f"{v:.4f}" if isinstance(v, float) else str(v) for v in r.values()])
-            console.print(bt)
+    # The body is short: always list each bone's segment, mass, length and radius.
+    segs = info["body"]["segments"]
+    for gid, rows in (segs.items() if isinstance(segs, dict) else [("", segs)]):
+        bt = Table(title=f"body segments {('group ' + gid) if gid else ''}", title_justify="left")
+        for col in rows[0] if rows else ():
+            bt.add_column(str(col))
+        for r in rows:
+            bt.add_row(*[f"{v:.4f}" if isinstance(v, float) else str(v) for v in r.values()])
+        console.print(bt)
     for e in info["errors"]:
         console.print(f"skipped {e['message']}", markup=False, style="red")
     return 0
