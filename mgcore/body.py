@@ -129,6 +129,8 @@ class Momentum:
     linear: np.ndarray  # [F, 3] kg·m/s
     angular: np.ndarray  # [F, 3] kg·m²/s (about the COM; about each bone's COM for method="report")
     method: str
+    grf_n: np.ndarray  # [F, 3] N, ground reaction force F_grf = dp/dt − M g (METHOD.md §8)
+    torque_n_m: np.ndarray  # [F, 3] N·m, net external torque about the COM, dL/dt
 
 
 # --- Name heuristics -----------------------------------------------------------------------------------------------
@@ -570,6 +572,8 @@ def joint_weights(body: Body, skeleton=None) -> np.ndarray:
 
 # --- Momentum ------------------------------------------------------------------------------------------------------
 
+GRAVITY_M_S2 = np.array([0.0, -9.81, 0.0])  # y up (METHOD.md §8)
+
 
 def _difference_frames(clip_ranges: np.ndarray, n_frames: int, method: str) -> tuple[np.ndarray, np.ndarray]:
     """Frame pairs (lo[t], hi[t]) whose difference estimates the derivative at t, both inside t's clip.
@@ -656,4 +660,12 @@ def compute_momentum(group, body: Body, method: str = "central") -> Momentum:
     angular = spin
     if method == "central":
         angular = spin + orbital - total * np.cross(com_rel, com_vel)
-    return Momentum(com_m=ref + com_rel, com_vel_m_s=com_vel, linear=linear, angular=angular, method=method)
+    # Newton–Euler on the whole body (METHOD.md §8): dp/dt = F_grf + M g, dL/dt = τ_ext; the same central differences
+    # as the velocities, so they never cross a clip boundary either.
+    lo_c, hi_c = _difference_frames(group.clip_ranges, n_f, "central")
+    steps_c = (hi_c - lo_c).astype(np.float64)
+    inv_dt_c = np.divide(1.0, steps_c * dt, out=np.zeros_like(steps_c), where=steps_c > 0)[:, None]
+    grf = (linear[hi_c] - linear[lo_c]) * inv_dt_c - total * GRAVITY_M_S2
+    torque = (angular[hi_c] - angular[lo_c]) * inv_dt_c
+    return Momentum(com_m=ref + com_rel, com_vel_m_s=com_vel, linear=linear, angular=angular, method=method,
+                    grf_n=grf, torque_n_m=torque)

@@ -47,24 +47,27 @@ def test_empty_folder_is_a_clear_error(tmp_path):
     assert res.returncode == 2 and "no loadable BVH clip" in res.stderr and "Traceback" not in res.stderr
 
 
-def test_info_json_on_real_data(shared_bvh):
-    res = run_mg("info", str(shared_bvh), "--json")
+@pytest.mark.parametrize("dataset, n_clips, scale", [("games105", 6, 1.0), ("cmu131", 3, 0.056444)])
+def test_info_json_on_real_data(shared_bvh, dataset, n_clips, scale):
+    # One data set per run: ../shared/data/bvh grows (it holds cmu-walks too), so nothing counts the whole folder.
+    res = run_mg("info", str(shared_bvh / dataset), "--json")
     assert res.returncode == 0, res.stderr
     info = json.loads(res.stdout)
     assert set(info) >= {"clips", "groups", "body", "errors"}
     keys = {"name", "file", "frames", "fps", "native_fps", "duration_s", "group", "scale_to_m", "height_m",
             "mean_speed_m_s", "mean_linear_momentum", "mean_angular_momentum"}
-    assert len(info["clips"]) == 9 and all(keys <= set(c) for c in info["clips"])
-    assert len(info["groups"]) == 2 and all({"id", "joints", "clips"} <= set(g) for g in info["groups"])
+    assert len(info["clips"]) == n_clips and all(keys <= set(c) for c in info["clips"])
+    assert len(info["groups"]) == 1 and all({"id", "joints", "clips"} <= set(g) for g in info["groups"])
     assert info["body"]["mass_kg"] == 75.0 and info["body"]["segments"]
     assert info["errors"] == []
     # cmu131 is in CMU units (0.056444 m): it must come out an adult's height, games105 in metres as is.
     for c in info["clips"]:
         assert 1.6 <= c["height_m"] <= 1.8, c
-        assert c["scale_to_m"] == (0.056444 if c["name"].startswith("cmu131") else 1.0)
-    # A walking clip: mean |p| is within 10% of mass × mean root horizontal speed.
-    walk = next(c for c in info["clips"] if c["name"] == "games105/walkF")
-    assert walk["mean_linear_momentum"] == pytest.approx(75.0 * walk["mean_speed_m_s"], rel=0.10)
+        assert c["scale_to_m"] == scale
+    if dataset == "games105":
+        # A walking clip: mean |p| is within 10% of mass × mean root horizontal speed.
+        walk = next(c for c in info["clips"] if c["name"].endswith("walkF"))
+        assert walk["mean_linear_momentum"] == pytest.approx(75.0 * walk["mean_speed_m_s"], rel=0.10)
 
 
 def test_info_reports_bad_files_and_keeps_good_ones(tmp_path, shared_bvh):

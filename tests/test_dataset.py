@@ -9,11 +9,12 @@ from mgcore.bvh import read_bvh
 from mgcore.dataset import UNIT_CANDIDATES, detect_scale, load_motions
 
 
-def test_shared_folder_has_two_skeleton_groups(shared_bvh):
-    result = load_motions(shared_bvh, fps=30)
+@pytest.mark.parametrize("dataset, n_clips", [("games105", 6), ("cmu131", 3), ("cmu-walks", 12)])
+def test_each_shared_data_set_is_one_skeleton_group(shared_bvh, dataset, n_clips):
+    # Counted per data set: the shared folder grows, and each data set is one subject's skeleton.
+    result = load_motions(shared_bvh / dataset, fps=30)
     assert result.errors == []
-    sizes = sorted(g.n_clips for g in result.groups)
-    assert sizes == [3, 6]
+    assert [g.n_clips for g in result.groups] == [n_clips]
 
 
 def test_units_are_detected(shared_bvh):
