@@ -38,6 +38,14 @@ class SessionOptions:
     window: int | None = None
     weights: str = "uniform"
     cache_dir: Path | None = None
+    min_transition_s: float = 1.0   # the walker's minimum time between transitions
+    cleanup: bool = True            # the walker's footskate cleanup
+    trim: str = "auto"              # mgcore.dataset.load_motions' trim, root_offset and group_by
+    root_offset: str = "replace"
+    group_by: str = "names"
+
+    def load_options(self) -> dict:
+        return {"trim": self.trim, "root_offset": self.root_offset, "group_by": self.group_by}
 
 @dataclass
 class LoadedData:
@@ -58,10 +66,11 @@ def _no_progress(fraction: float, message: str) -> None:
 def load_data(folder: Path, *, fps: float = 30.0, scale: float | None = None, group_id: int | None = None,
               body_table: str = "male", mass_kg: float = 75.0, window: int | None = None, weights: str = "uniform",
               cache_dir: Path | None = None, use_cache: bool = True, progress: Progress = _no_progress,
-              build_in_child: bool = False) -> LoadedData:
+              build_in_child: bool = False, load_options: dict | None = None) -> LoadedData:
     """Clips of `folder` at `fps`, the chosen skeleton group (default: most frames), its body, momenta and
     distance database (`window`, `weights` as in `mg build`), through the cache unless `use_cache` is False.
-    `build_in_child`: build a missing database in a child process (the viewer: its window stays responsive)."""
+    `build_in_child`: build a missing database in a child process (the viewer: its window stays responsive).
+    `load_options`: load_motions' trim / root_offset / group_by (the child loads the same groups)."""
     from mgcore.body import build_body, compute_momentum
     from mgcore.bvh import BVHError
     from mgcore.dataset import load_motions
@@ -71,7 +80,7 @@ def load_data(folder: Path, *, fps: float = 30.0, scale: float | None = None, gr
         raise LoadFailure(f"{folder}: no such file or folder")
     progress(0.0, f"reading {folder}")
     try:
-        result = load_motions(folder, fps=fps, scale=scale)
+        result = load_motions(folder, fps=fps, scale=scale, **(load_options or {}))
     except (BVHError, ValueError, OSError) as exc:
         raise LoadFailure(str(exc)) from None
     if not result.groups:
@@ -86,13 +95,14 @@ def load_data(folder: Path, *, fps: float = 30.0, scale: float | None = None, gr
     momentum = compute_momentum(group, body)
     params = {"fps": fps, "scale": scale, "body_table": body_table, "mass_kg": mass_kg, "window": window,
               "weights": weights}
-    db, hit = _database(folder, group, body, momentum, params, cache_dir, use_cache, progress, build_in_child)
+    db, hit = _database(folder, group, body, momentum, params, cache_dir, use_cache, progress, build_in_child,
+                        load_options or {})
     progress(1.0, "ready")
     return LoadedData(folder, result, group, body, momentum, db, CharacterModel.from_body(group.skeleton, body), hit)
 
 
 def _database(folder: Path, group, body, momentum, params: dict, cache_dir, use_cache: bool, progress: Progress,
-              build_in_child: bool):
+              build_in_child: bool, load_options: dict):
     """The group's distance database: from mgcore.cache (built and stored on a miss), or in memory without it."""
     def on_pairs(done: int, total: int) -> None:
         progress(0.1 + 0.9 * done / max(total, 1), f"building the distance database: {done:,}/{total:,} pairs")
@@ -114,7 +124,7 @@ def _database(folder: Path, group, body, momentum, params: dict, cache_dir, use_
         pass
     if build_in_child:
         # The kernel holds the GIL for a block at a time; in a child process it cannot stall the window.
-        _build_in_child(folder, group, db_params, cache_dir, on_pairs)
+        _build_in_child(folder, group, db_params, cache_dir, on_pairs, load_options)
         try:
             return load_database(root, key), False
         except CacheError:
@@ -125,7 +135,7 @@ def _database(folder: Path, group, body, momentum, params: dict, cache_dir, use_
     return dbs[0], False
 
 
-def _build_in_child(folder: Path, group, db_params, cache_dir, on_pairs) -> None:
+def _build_in_child(folder: Path, group, db_params, cache_dir, on_pairs, load_options: dict) -> None:
     """Run load_or_build for `group` in a spawned process that loads `folder` the same way (same group id),
     forwarding its progress; the child stores the database in the cache, where the caller then finds it."""
     import multiprocessing as mp
@@ -134,7 +144,7 @@ def _build_in_child(folder: Path, group, db_params, cache_dir, on_pairs) -> None
     ctx = mp.get_context("spawn")   # never fork a process that holds a GL context and threads
     messages = ctx.Queue()
     child = ctx.Process(target=_child_main, name="mg-db-build", daemon=True,
-                        args=(str(folder), int(group.id), db_params, cache_dir, messages))
+                        args=(str(folder), int(group.id), db_params, cache_dir, messages, load_options))
     child.start()
     while child.is_alive() or not messages.empty():
         try:
@@ -145,11 +155,12 @@ def _build_in_child(folder: Path, group, db_params, cache_dir, on_pairs) -> None
     child.join()
 
 
-def _child_main(folder: str, group_id: int, db_params, cache_dir, messages) -> None:
+def _child_main(folder: str, group_id: int, db_params, cache_dir, messages, load_options: dict) -> None:
     from mgcore.cache import load_or_build
     from mgcore.dataset import load_motions
 
-    groups = [g for g in load_motions(folder, fps=db_params.fps, scale=db_params.scale).groups if g.id == group_id]
+    loaded = load_motions(folder, fps=db_params.fps, scale=db_params.scale, **load_options)
+    groups = [g for g in loaded.groups if g.id == group_id]
     if groups:
         load_or_build(groups, db_params, cache_dir=cache_dir,
                       progress=lambda _gi, done, total: messages.put((done, total)), warn=lambda _msg: None)

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from mgcore import resources
 
-SHADER_DIR = Path(__file__).resolve().parents[1] / "shaders"
+# shaders/ in the source tree, the mg_data.shaders package in a wheel (mgcore.resources)
+SHADER_DIR = resources.shader_dir()
 
 
 def shader_source(name: str, stage: str, defines: tuple[str, ...] = ()) -> str:
     """The source of one stage ("VERTEX_SHADER" or "FRAGMENT_SHADER") with defines inserted after #version."""
-    text = (SHADER_DIR / f"{name}.glsl").read_text()
+    text = resources.shader_source(name)
     first, _, rest = text.partition("\n")
     if not first.startswith("#version"):
         raise ValueError(f"{SHADER_DIR / name}.glsl: the first line must be #version")

@@ -6,20 +6,30 @@ the recorder advances by exactly 1/fps per frame, so a session is deterministic 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
+from app.control_actions import SCRIPT_CHECKS as CONTROL_CHECKS
+from app.live_quality import MAX_RING
 from app.loader import SessionOptions
-from app.state import MODES, AppState
+from app.state import MODES, SPEED_RANGE, AppState
 from mgcore.atomic import atomic_write_text
 
+CONTROL_ACTIONS = tuple(CONTROL_CHECKS)
+
 EGL_PACKAGES = "libegl1 libgl1"
-SCRIPT_ACTIONS = ("pc", "lin", "ang", "mode", "key", "speed", "restart", "show")
+SCRIPT_ACTIONS = ("pc", "lin", "ang", "mode", "key", "speed", "restart", "show", "figure",
+                  *CONTROL_ACTIONS)   # goal, path, steer, control, min_transition_s, cleanup (app/control_actions.py)
+# Panels are laid out on a virtual 720-px-high display scaled to the frame, but never below this scale: the 13 px
+# font stays legible (>= 10 px) on small frames such as 640x360, where the panels then take more of the frame.
+MIN_UI_SCALE = 0.8
 
 
 class RecordError(Exception):
@@ -37,6 +47,8 @@ class RecordOptions(SessionOptions):
     script: list[dict] = field(default_factory=list)
     script_path: str | None = None
     data_fps: float = 30.0  # the motion's working rate
+    figure: str = "body"    # "body" or "stick"
+    blend_tint: bool = False
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -47,6 +59,12 @@ def parse_size(text: str) -> tuple[int, int]:
     if not (16 <= w <= 8192 and 16 <= h <= 8192):
         raise RecordError(f"--size must be between 16x16 and 8192x8192, got {text!r}")
     return w, h
+
+
+def ui_scale_for_height(h: int) -> float:
+    """Frame pixels per ImGui unit: the panels are laid out on a virtual display 720 units high scaled to the frame
+    (the 1280x720 layout on any frame size), but never below MIN_UI_SCALE, so the text stays legible."""
+    return max(h / 720.0, MIN_UI_SCALE)
 
 
 def load_script(path: str) -> list[dict]:
@@ -66,9 +84,58 @@ def load_script(path: str) -> list[dict]:
         kinds = [k for k in act if k not in ("frame", "time_s")]
         if len(kinds) != 1 or kinds[0] not in SCRIPT_ACTIONS:
             raise RecordError(f"{where}: exactly one of {', '.join(SCRIPT_ACTIONS)} expected, got {kinds}")
-        if kinds[0] == "mode" and act["mode"] not in MODES:
-            raise RecordError(f"{where}: mode must be one of {', '.join(MODES)}")
+        when = act.get("frame", act.get("time_s"))
+        if "frame" in act and "time_s" in act:
+            raise RecordError(f"{where}: give \"frame\" or \"time_s\", not both")
+        if isinstance(when, bool) or not isinstance(when, (int, float)) or not math.isfinite(when) or when < 0 \
+                or ("frame" in act and not float(when).is_integer()):
+            what = "\"frame\" must be a whole number" if "frame" in act else "\"time_s\" must be a number"
+            raise RecordError(f"{where}: {what} >= 0, got {when!r}")
+        if (problem := _check_core_action(kinds[0], act[kinds[0]])) is not None:
+            raise RecordError(f"{where} ({kinds[0]}): {problem}")
+        if kinds[0] in CONTROL_CHECKS and (problem := CONTROL_CHECKS[kinds[0]](act[kinds[0]])) is not None:
+            raise RecordError(f"{where}: {kinds[0]}: {problem}")
     return actions
+
+
+def _number_problem(value, lo: float, hi: float | None = None) -> str | None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return f"must be a finite number, got {value!r}"
+    if hi is not None and not lo <= value <= hi:
+        return f"must be from {lo:g} to {hi:g}, got {value!r}"
+    if value < lo:
+        return f"must be >= {lo:g}, got {value!r}"
+    return None
+
+
+def _check_core_action(kind: str, value) -> str | None:
+    """Why the value of a pc/lin/ang/mode/key/speed/restart/show/figure action is wrong, or None."""
+    from app import ui
+    from app.state import FIGURES, SPEED_RANGE
+
+    if kind in ("pc", "lin", "ang"):
+        return _number_problem(value, 0.0)
+    if kind == "speed":
+        return _number_problem(value, *SPEED_RANGE)
+    if kind == "mode" and value not in MODES:
+        return f"must be one of {', '.join(MODES)}, got {value!r}"
+    if kind == "figure" and value not in FIGURES:
+        return f"must be one of {', '.join(FIGURES)}, got {value!r}"
+    if kind == "key" and (not isinstance(value, str) or value.lower() not in ui.KEY_NAMES):
+        return f"must be one of {', '.join(ui.KEY_NAMES)}, got {value!r}"
+    if kind == "restart" and value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                                    or not 0 <= value < 2**63):
+        return f"is a seed (a whole number >= 0) or null for the next seed, got {value!r}"
+    if kind == "show":
+        if not isinstance(value, dict) or not value:
+            return f"must be an object of overlay names and true/false, got {value!r}"
+        names = sorted(f.name[5:] for f in fields(AppState) if f.name.startswith("show_"))
+        for name, on in value.items():
+            if name not in names:
+                return f"unknown overlay {name!r}; overlays are {', '.join(names)}"
+            if not isinstance(on, bool):
+                return f"overlay {name!r} must be true or false, got {on!r}"
+    return None
 
 
 def apply_action(state: AppState, action: dict) -> None:
@@ -86,6 +153,13 @@ def apply_action(state: AppState, action: dict) -> None:
         ui.set_speed(state, float(action["speed"]))
     elif "restart" in action:
         ui.restart(state, action["restart"])
+    elif "figure" in action:
+        ui.set_figure(state, action["figure"])
+    elif any(k in action for k in CONTROL_ACTIONS):
+        from app.control_actions import apply_script_action
+
+        kind = next(k for k in CONTROL_ACTIONS if k in action)
+        apply_script_action(state, kind, action[kind])
     elif "show" in action:
         for name, value in dict(action["show"]).items():
             if not hasattr(state, f"show_{name}"):
@@ -144,7 +218,8 @@ class _FrameSink:
 
             mp4.parent.mkdir(parents=True, exist_ok=True)
             self._writer = imageio_ffmpeg.write_frames(str(mp4), size, fps=fps, codec="libx264", pix_fmt_in="rgb24",
-                                                       quality=7, macro_block_size=2, ffmpeg_log_level="error")
+                                                       quality=7, macro_block_size=2, ffmpeg_log_level="error",
+                                                       output_params=["-f", "mp4"])   # the temp name ends in .tmp
             self._writer.send(None)
         else:
             import queue
@@ -174,7 +249,10 @@ class _FrameSink:
             raise RecordError(f"cannot write frame {index}: {self._error}")
         if self._writer is not None:
             t0 = time.perf_counter()
-            self._writer.send(np.ascontiguousarray(rgb).tobytes())
+            try:
+                self._writer.send(np.ascontiguousarray(rgb).tobytes())
+            except (OSError, RuntimeError) as exc:   # ffmpeg quit (BrokenPipeError, or imageio-ffmpeg's report)
+                raise RecordError(f"cannot write frame {index} to {self.mp4}: ffmpeg stopped ({exc})") from None
             self.encode_ms[index] = (time.perf_counter() - t0) * 1e3
         else:
             self._queue.put((index, rgb))
@@ -187,6 +265,70 @@ class _FrameSink:
             self._thread.join()
         if self._error is not None:
             raise RecordError(f"cannot write the frames: {self._error}")
+
+    def abort(self) -> None:
+        """Stop after an error or Ctrl-C: ffmpeg is killed rather than left to finish a file that is thrown away."""
+        if self._writer is not None:
+            try:
+                self._writer.throw(KeyboardInterrupt())   # imageio-ffmpeg kills ffmpeg on KeyboardInterrupt
+            except BaseException:  # noqa: BLE001 - the writer re-raises it; nothing more to stop
+                pass
+        else:
+            self._queue.put(None)
+            self._thread.join()
+
+
+def check_outputs(out: Path, mp4: Path | None, force: bool = False) -> None:
+    """--out (a folder replaced as a whole) and --mp4 (a file), refused in one line before any work: a file given as
+    the folder, a folder as the MP4, foreign files in the folder, an unwritable place (mgcore.validate)."""
+    from mgcore.validate import ValidationError, check_output_dir, check_output_file
+
+    patterns = ["frame_*.png", "session.json"]
+    if (out / "session.json").is_file():   # an earlier recording: its MP4 (README: --mp4 OUTDIR/walk.mp4) goes too
+        patterns.append("*.mp4")
+    try:
+        if mp4 is not None:
+            check_output_file(mp4, "mp4", force=force, option="--mp4")
+            if _inside(mp4, out):
+                patterns.append(str(mp4.resolve().relative_to(out.resolve()).parts[0]))
+        check_output_dir(out, patterns, force=force, option="--out")
+    except ValidationError as exc:
+        raise RecordError(str(exc)) from None
+    probe_writable(out, "--out")
+    if mp4 is not None:
+        probe_writable(mp4, "--mp4")
+
+
+def probe_writable(path: Path, option: str) -> None:
+    """RecordError unless a temp folder can be made beside `path` (in its nearest existing folder): permission bits
+    do not tell everything (root, read-only mounts), so try it, before any work."""
+    import tempfile
+
+    parent = Path(path).absolute().parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    try:
+        Path(tempfile.mkdtemp(prefix=".mg-probe-", dir=parent)).rmdir()
+    except OSError as exc:
+        raise RecordError(f"{option} {path}: cannot write in {parent} ({exc.strerror or exc})") from None
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    return path.resolve().is_relative_to(folder.resolve())
+
+
+def _open_outputs(stack, out: Path, mp4: Path | None) -> tuple[Path, Path | None]:
+    """Temp places for the outputs, moved into place when `stack` closes without an error (an interrupted recording
+    leaves the old output intact, or nothing): OUTDIR as a whole (mgcore.atomic.atomic_dir; an MP4 inside it goes
+    with it) and an MP4 elsewhere as one file (atomic_path). Returns (temp OUTDIR, temp MP4 or None)."""
+    from mgcore.atomic import atomic_dir, atomic_path
+
+    tmp_out = stack.enter_context(atomic_dir(out))
+    if mp4 is None:
+        return tmp_out, None
+    if _inside(mp4, out):
+        return tmp_out, tmp_out / mp4.resolve().relative_to(out.resolve())
+    return tmp_out, stack.enter_context(atomic_path(mp4))
 
 
 def record(opts: RecordOptions, log=print) -> dict:
@@ -205,20 +347,24 @@ def record(opts: RecordOptions, log=print) -> dict:
     try:
         data = load_data(opts.folder, fps=opts.data_fps, scale=opts.scale, group_id=opts.group,
                          body_table=opts.body, mass_kg=opts.mass, window=opts.window, weights=opts.weights,
-                         use_cache=opts.use_cache,
-                         cache_dir=opts.cache_dir)
+                         use_cache=opts.use_cache, cache_dir=opts.cache_dir, load_options=opts.load_options())
     except LoadFailure as exc:
         raise RecordError(str(exc)) from None
     from mgcore.graph import DEFAULT_ANG, DEFAULT_LIN, DEFAULT_PC
 
     state = AppState(mode=opts.mode, pc=DEFAULT_PC if opts.pc is None else opts.pc,
                      lin=DEFAULT_LIN if opts.lin is None else opts.lin,
-                     ang=DEFAULT_ANG if opts.ang is None else opts.ang, seed=opts.seed, show_ui=opts.ui)
+                     ang=DEFAULT_ANG if opts.ang is None else opts.ang, seed=opts.seed, show_ui=opts.ui,
+                     figure=opts.figure, show_blend_tint=opts.blend_tint,
+                     min_transition_s=opts.min_transition_s, cleanup=opts.cleanup)
     motion_fps = float(data.group.fps)
     if opts.fps == 0:   # the clips' own rate
         opts.fps = motion_fps
     n_frames = int(round(opts.seconds * opts.fps))
-    session = WalkSession(state, data, threaded=False, smooth=abs(motion_fps - opts.fps) > 1e-9)
+    # Keep every walk frame (up to MAX_RING) for the walk's quality numbers in session.json; x4: the top speed.
+    ring = min(MAX_RING, int(math.ceil(opts.seconds * motion_fps * SPEED_RANGE[1])) + 16)
+    session = WalkSession(state, data, threaded=False, smooth=abs(motion_fps - opts.fps) > 1e-9, quality_frames=ring,
+                          live_quality=opts.ui)   # without the panels only the final numbers are needed
     w, h = opts.size
     scene = SceneRenderer(ctx)
     fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer((w, h))], depth_attachment=ctx.depth_renderbuffer((w, h)))
@@ -232,20 +378,24 @@ def record(opts: RecordOptions, log=print) -> dict:
         implot.create_context()
         io = imgui.get_io()
         io.set_ini_filename(None)
-        # Lay the panels out on a virtual display at least 720 px high, scaled to the frame: small test frames show
-        # the same layout as a 1280x720 one.
-        ui_scale = min(1.0, h / 720.0)
+        ui_scale = ui_scale_for_height(h)
         io.display_size = (w / ui_scale, h / ui_scale)
         io.display_framebuffer_scale = (ui_scale, ui_scale)
         io.delta_time = 1.0 / opts.fps
         ui = ImGuiRenderer(ctx)
     camera = OrbitCamera()
     camera.snap_to(session.camera_focus())
-    opts.out.mkdir(parents=True, exist_ok=True)
-    sink = _FrameSink(opts.out, opts.mp4, opts.size, opts.fps, n_frames)
+    outputs = contextlib.ExitStack()
+    tmp_out, tmp_mp4 = _open_outputs(outputs, opts.out, opts.mp4)
+    try:
+        sink = _FrameSink(tmp_out, tmp_mp4, opts.size, opts.fps, n_frames)
+    except BaseException:
+        outputs.__exit__(*sys.exc_info())
+        raise
 
     actions = sorted(opts.script, key=lambda a: a.get("frame", round(a.get("time_s", 0) * opts.fps)))
     script_log, graph_changes, live_avg, shown_walk_frame = [], [], [], []
+    trajectory, path_error = [], []   # the shown root's [x, z] (m) and the path error (m, path mode) per frame
     render_ms, walk_ms = [], []
     stats_version = state.graph_stats_version
     graph_changes.append({"frame": 0, "params": _params(state), "stats": state.graph_stats})
@@ -272,12 +422,16 @@ def record(opts: RecordOptions, log=print) -> dict:
             log = session.walker.transitions
             if id(log) != log_id:
                 log_id, n_logged = id(log), 0
-            for rec in log[n_logged:]:   # first recorded frame that shows the transition's blend
-                d = rec.to_dict()
+            # The first recorded frame that shows the transition's blend (footskate cleanup makes the walk, and
+            # its log, run up to ~0.8 s ahead of the frames shown).
+            while n_logged < len(log) and log[n_logged].frame <= session.frame_index:
+                d = log[n_logged].to_dict()
                 d["walk_frame"] = d.pop("frame")
                 transitions.append({**d, "record_frame": i})
-            n_logged = len(log)
+                n_logged += 1
             camera.update_follow(session.camera_focus(), 1.0 / opts.fps)
+            if i == 0 and ui is not None:
+                _lay_out_panels(state, session, (w / ui_scale, h / ui_scale))
             t1 = time.perf_counter()
             draw_frame(fbo, opts.size, scene, camera, session, state, ui,
                        (w / ui_scale, h / ui_scale) if ui is not None else None, sync=True)
@@ -287,12 +441,23 @@ def record(opts: RecordOptions, log=print) -> dict:
             render_ms.append((t2 - t1) * 1e3)
             live_avg.append(state.avg_distance)
             shown_walk_frame.append(session.frame_index)
+            trajectory.append(session.root_m[[0, 2]].tolist())
+            path_error.append(state.path_error_m)
             gl_error = ctx.error
             if gl_error != "GL_NO_ERROR":
                 raise RecordError(f"OpenGL error at frame {i}: {gl_error}")
-    finally:
+        quality = session.quality.measure(None)   # the whole walk shown (since the last restart)
+    except BaseException:   # an error or Ctrl-C: the temp outputs are removed, the old ones stay
         session.close()
+        sink.abort()
+        outputs.__exit__(*sys.exc_info())
+        raise
+    session.close()
+    try:
         sink.close()
+    except BaseException:
+        outputs.__exit__(*sys.exc_info())
+        raise
     encode_ms = sink.encode_ms
     total_s = time.perf_counter() - t_start
     g = data.group
@@ -304,7 +469,7 @@ def record(opts: RecordOptions, log=print) -> dict:
                     "load_errors": [str(e) for e in data.result.errors]},
         "parameters": {"seconds": opts.seconds, "seed": opts.seed, **start, "size": list(opts.size), "fps": opts.fps,
                        "ui": opts.ui, "mp4": str(opts.mp4) if opts.mp4 else None, "script": opts.script_path,
-                       "window": int(data.db.window)},
+                       "window": int(data.db.window), "figure": opts.figure, "blend_tint": opts.blend_tint},
         "frames": n_frames,
         "graph_stats": graph_changes[0]["stats"],
         "graph_changes": graph_changes,
@@ -313,6 +478,14 @@ def record(opts: RecordOptions, log=print) -> dict:
         "transitions": transitions,
         "avg_transition_distance": live_avg,
         "walk_frame": shown_walk_frame,
+        "trajectory": trajectory,
+        "quality": quality,
+        "control": {"mode": state.control_mode, "goal_xz": state.goal_xz, "path_xz": state.path_xz,
+                    "steer_xz": state.steer_xz if state.control_mode == "steer" else None,
+                    "reached": state.control_reached,
+                    "path_error_m": path_error if any(np.isfinite(e) for e in path_error) else None,
+                    "min_transition_s": state.min_transition_s, "cleanup": state.cleanup,
+                    "message": state.control_message},
         "timings": {
             "render_ms": [round(v, 3) for v in render_ms],
             "encode_ms": [round(v, 3) for v in encode_ms],
@@ -322,7 +495,7 @@ def record(opts: RecordOptions, log=print) -> dict:
             "render_fps": 1e3 / max(float(np.mean(render_ms)), 1e-9), "renderer": ctx.info["GL_RENDERER"],
         },
     }
-    _write_json_atomic(opts.out / "session.json", result)
+    _commit(outputs, tmp_out / "session.json", result)
     scene.release()
     if ui is not None:
         ui.release()
@@ -332,6 +505,28 @@ def record(opts: RecordOptions, log=print) -> dict:
         imgui.destroy_context()
     ctx.release()
     return result
+
+
+def _commit(outputs: contextlib.ExitStack, session_json: Path, result: dict) -> None:
+    """Write session.json beside the frames, then move the outputs into place (or remove them on an error)."""
+    try:
+        _write_json_atomic(session_json, result)
+    except BaseException:
+        outputs.__exit__(*sys.exc_info())
+        raise
+    outputs.close()
+
+
+def _lay_out_panels(state: AppState, session, display_size: tuple[float, float]) -> None:
+    """One ImGui frame that is not drawn: ImGui sizes a window to its content one frame after it first appears
+    (and hides it until then), so without this frame 0 of every recording would have no panels."""
+    from imgui_bundle import imgui
+
+    from app.ui import draw_ui
+
+    imgui.new_frame()
+    draw_ui(state, *display_size, session.heatmap() if state.show_heatmap else None)
+    imgui.render()
 
 
 def _params(state: AppState) -> dict:

@@ -1,9 +1,9 @@
 """The moderngl scene renderer shared by the viewer (glfw window) and the recorder (EGL, offscreen).
 
 Per frame: a shadow-map pass of the character from the light, then the endless ground (checker, lit, shadowed,
-fogged) and instanced draws of a few unit meshes: capsules (bones, with the body's cylinder radius), spheres
-(joints, marker balls), cylinders (trail, ground discs, marker poles) and, on top of everything, the COM sphere and
-the momentum arrows (cylinder shafts, cone heads).
+fogged) and instanced draws of a few unit meshes: capsules (bones: the body's cylinder radius, or thin lines for the
+stick figure), spheres (joints, marker balls), cylinders (trail, ground discs, marker poles) and, on top of
+everything, the COM sphere and the momentum arrows (cylinder shafts, cone heads).
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ from app.scene import (
     BLEND_TINT,
     COM_COLOR,
     MARKER_COLOR,
+    STICK_BONE_RADIUS_M,
+    STICK_JOINT_RADIUS_M,
     TRAIL_COLOR,
     CharacterModel,
     SceneFrame,
@@ -93,6 +95,32 @@ def _instances(a: np.ndarray, b: np.ndarray, radius, color) -> np.ndarray:
 _EMPTY = np.zeros((0, INSTANCE_FLOATS), np.float32)
 
 
+def _on_floor(points, height_m: float) -> np.ndarray:
+    """[N, 2] (x, z) or [N, 3] points as [N, 3] at height_m above the floor."""
+    p = np.asarray(points, float)
+    p = p.reshape(-1, p.shape[-1])
+    out = np.full((len(p), 3), float(height_m))
+    out[:, 0], out[:, 2] = p[:, 0], p[:, -1]
+    return out
+
+
+def _ground_overlays(lines, flags) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Instance rows for app.scene.GroundLine polylines (cylinder segments), and the discs + poles (cylinders) and
+    balls (spheres) of app.scene.GroundFlag flags."""
+    segs, discs, balls = [_EMPTY], [_EMPTY], [_EMPTY]
+    for line in lines:
+        p = _on_floor(line.points_m, line.radius_m + line.lift_m)
+        if len(p) > 1:
+            segs.append(_instances(p[:-1], p[1:], line.radius_m, line.color))
+    for flag in flags:
+        base = _on_floor(flag.pos_m, 0.005)
+        top = base + [0.0, flag.height_m, 0.0]
+        discs.append(_instances(base, base + [0.0, 0.006, 0.0], flag.radius_m, flag.color))
+        discs.append(_instances(base, top, 0.015, flag.color))
+        balls.append(_instances(top, top, 0.05, flag.color))
+    return np.concatenate(segs), np.concatenate(discs), np.concatenate(balls)
+
+
 def _set(prog, name: str, value) -> None:
     """Set a uniform (bytes are written raw). The GLSL compiler drops unused uniforms, so a missing one is skipped."""
     member = prog.get(name, None)
@@ -153,8 +181,11 @@ class SceneRenderer:
         tint = float(np.clip(frame.blend_weight, 0.0, 1.0)) * 0.55
         bone_rgb = model.bone_color * (1 - tint) + BLEND_TINT * tint
         joint_rgb = model.joint_color * (1 - tint) + BLEND_TINT * tint
-        bones = _instances(pos[model.bone_parent], pos[model.bone_child], model.bone_radius_m, _with_alpha(bone_rgb))
-        sph = [_instances(pos, pos, model.joint_radius_m, _with_alpha(joint_rgb))]
+        stick = frame.figure == "stick"
+        bone_r = STICK_BONE_RADIUS_M if stick else model.bone_radius_m
+        joint_r = STICK_JOINT_RADIUS_M if stick else model.joint_radius_m
+        bones = _instances(pos[model.bone_parent], pos[model.bone_child], bone_r, _with_alpha(bone_rgb))
+        sph = [_instances(pos, pos, joint_r, _with_alpha(joint_rgb))]
         cyl = [_EMPTY]
         trail_rows = _EMPTY
         # The COM and the momentum arrows start inside the body: they are drawn on top, without the depth test.
@@ -185,6 +216,11 @@ class SceneRenderer:
             cyl.append(_instances(mark, mark + [0.0, 0.006, 0.0], MARKER_RADIUS_M, MARKER_COLOR))
             cyl.append(_instances(mark, top, 0.012, MARKER_COLOR))
             sph.append(_instances(top, top, 0.035, MARKER_COLOR))
+        if frame.ground_lines or frame.ground_flags:
+            lines, discs, balls = _ground_overlays(frame.ground_lines, frame.ground_flags)
+            trail_rows = np.concatenate([trail_rows, lines])
+            cyl.append(discs)
+            sph.append(balls)
         self.capsules.upload(bones)
         self.trail.upload(trail_rows)
         self.cylinders.upload(np.concatenate(cyl))

@@ -19,6 +19,9 @@ P_COLOR = (0.15, 0.85, 0.35, 1.0)     # linear momentum arrow
 L_COLOR = (0.85, 0.25, 0.85, 1.0)     # angular momentum arrow
 TRAIL_COLOR = (0.15, 0.35, 0.75, 1.0)
 MARKER_COLOR = (1.0, 0.55, 0.0, 1.0)
+# The stick figure: every bone a thin line, every joint a dot a little wider than the lines.
+STICK_BONE_RADIUS_M = 0.011
+STICK_JOINT_RADIUS_M = 0.03
 
 _LEFT_RE = re.compile(r"(^|[^A-Za-z])(l|L)([A-Z_]|$)|^L[a-z]?[A-Z]|_L(_|$)|\.L$")
 _RIGHT_RE = re.compile(r"(^|[^A-Za-z])(r|R)([A-Z_]|$)|^R[a-z]?[A-Z]|_R(_|$)|\.R$")
@@ -83,15 +86,38 @@ class CharacterModel:
                                           joint_sides(names))
 
 
+@dataclass(frozen=True)
+class GroundLine:
+    """A polyline drawn flat on the floor (y of the points is ignored), as a chain of thin cylinders."""
+
+    points_m: np.ndarray                      # [N, 3] or [N, 2] (x, z)
+    color: tuple[float, float, float, float]
+    radius_m: float = 0.015
+    lift_m: float = 0.0                       # extra height, so crossing lines do not fight over depth
+
+
+@dataclass(frozen=True)
+class GroundFlag:
+    """A flag on the floor: a disc, a pole and a ball, visible from any side (a goal, a target point)."""
+
+    pos_m: np.ndarray                         # [3] or [2] (x, z)
+    color: tuple[float, float, float, float]
+    radius_m: float = 0.12
+    height_m: float = 0.5
+
+
 @dataclass
 class SceneFrame:
     """One frame to draw. Positions in metres, world frame, y up."""
 
     joint_pos_m: np.ndarray                   # [J, 3]
     blend_weight: float = 0.0                 # 0..1: how strongly to tint the body (a transition blend is playing)
+    figure: str = "body"                      # "body": the model's capsules; "stick": lines and dots
     com_m: np.ndarray | None = None           # [3] centre-of-mass marker, None hides it
     arrow_origin_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))   # [A, 3]
     arrow_vector_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))   # [A, 3], already scaled
     arrow_color: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))      # [A, 4]
     trail_m: np.ndarray | None = None         # [T, 3] root trail points (drawn on the ground)
     markers_m: np.ndarray | None = None       # [M, 3] transition markers (drawn on the ground)
+    ground_lines: list[GroundLine] = field(default_factory=list)   # control overlays: path, route, error
+    ground_flags: list[GroundFlag] = field(default_factory=list)   # control overlays: goal, target point

@@ -11,6 +11,8 @@ import threading
 
 import numpy as np
 
+from app.control_session import ControlDriver, control_overlays
+from app.live_quality import LIVE_WINDOW, RECORD_EVERY, FrameRing, LiveQuality
 from app.scene import L_COLOR, P_COLOR, SceneFrame
 from app.state import AppState
 
@@ -99,9 +101,14 @@ class LiveAverager:
     """A background thread that recomputes the average transition distance from snapshots of the walker's log
     (as the report's background process did). The render thread only reads `.result`."""
 
-    def __init__(self, get_records, interval_s: float = 0.05):
+    def __init__(self, get_records, interval_s: float = 0.05, also=None, also_every: int = 10, get_shown=None):
+        """`also`: a callable run on this thread every `also_every` intervals (the walk's quality numbers).
+        `get_shown`: how many of the log's transitions have been shown (the walk runs ahead under footskate
+        cleanup); all of them when None."""
         self._get_records = get_records
+        self._get_shown = get_shown
         self.interval_s = interval_s
+        self._also, self._also_every = also, max(int(also_every), 1)
         # (mean D, number of transitions, id() of the log it was computed from: a restart brings a new walker and
         # log), replaced as one tuple so that the render thread never reads a half-updated result.
         self.result: tuple[float, int, int | None] = (float("nan"), 0, None)
@@ -110,10 +117,16 @@ class LiveAverager:
         self._thread.start()
 
     def _run(self) -> None:
+        tick = 0
         while not self._stop.wait(self.interval_s):
             log = self._get_records()
             records = list(log)   # a snapshot: the walker only appends
+            if self._get_shown is not None:
+                records = records[:self._get_shown()]
             self.result = (average_transition_distance(records), len(records), id(log))
+            tick += 1
+            if self._also is not None and tick % self._also_every == 0:
+                self._also()
 
     def close(self) -> None:
         self._stop.set()
@@ -131,7 +144,8 @@ def _yaw_between(q_world, q_source) -> float:
 class WalkSession:
     """The walker on the current graph, its clock, history, trail and transition markers."""
 
-    def __init__(self, state: AppState, data, *, threaded: bool, smooth: bool = True):
+    def __init__(self, state: AppState, data, *, threaded: bool, smooth: bool = True,
+                 quality_frames: int = LIVE_WINDOW, live_quality: bool = True):
         self.state, self.data = state, data
         self.smooth = smooth   # interpolate between motion frames when rendering faster than the motion's fps
         self.group = data.group
@@ -141,8 +155,14 @@ class WalkSession:
         self.walker = None
         self._fill_data_state()
         self._build_now()
+        self.control = ControlDriver(state)
+        self._ring_capacity = int(quality_frames)   # walk frames kept for the quality numbers
+        self._live_quality = live_quality           # measure while walking (the Live panel shows it)
+        self.quality = LiveQuality(data, int(data.db.window), lambda: (self._ring, self.walker.transitions))
         self._new_walker()
-        self.live = LiveAverager(lambda: self.walker.transitions) if threaded else None
+        # The viewer: the live average and, every 0.5 s, the walk's quality on one background thread.
+        self.live = (LiveAverager(lambda: self.walker.transitions, also=self.quality.measure_safely,
+                                  get_shown=lambda: self._n_seen_transitions) if threaded else None)
 
     # -- setup -------------------------------------------------------------------------------------------------
     def _fill_data_state(self) -> None:
@@ -186,7 +206,11 @@ class WalkSession:
 
     def _new_walker(self) -> None:
         s = self.state
-        self.walker = self.graph.walker(seed=s.seed)
+        from mgcore.walk import Walker
+
+        self.walker = Walker(self.graph, seed=s.seed, min_transition_s=s.min_transition_s, cleanup=s.cleanup)
+        self._walker_options_version = s.walker_options_version
+        self.control.attach(self.walker, self.graph)   # before the first frame: the controller picks its first edge
         self.fps = float(self.group.fps)
         self._clock = 0.0                   # motion frames owed (fractional), advanced by wall time × speed
         n_j = len(self.group.skeleton.names)
@@ -196,6 +220,8 @@ class WalkSession:
         self._hist_yaw = np.zeros(HISTORY)
         self._hist_root = np.zeros((HISTORY, 3))
         self._n_emitted = 0
+        self._ring = FrameRing(self._ring_capacity, n_j)
+        s.quality = {}
         self._cursor = -1                  # walk index shown
         self._trail = np.zeros((TRAIL, 3))
         self._markers: list[np.ndarray] = []
@@ -214,6 +240,10 @@ class WalkSession:
         if s.restart_request:
             s.restart_request = False
             self._new_walker()
+        if s.walker_options_version != self._walker_options_version:   # take effect at the walker's next node/frame
+            self._walker_options_version = s.walker_options_version
+            self.walker.min_transition_s = s.min_transition_s
+            self.walker.cleanup = s.cleanup
         if s.graph_params_version != self._requested_version:
             self._requested_version = s.graph_params_version
             self.builder.request(s.graph_params_version, s.graph_params())
@@ -223,6 +253,7 @@ class WalkSession:
             if graph is not None:
                 self.graph = graph
                 self.walker.swap_graph(graph)   # takes effect at the walker's next node
+                self.control.on_graph_swap(graph)
                 self._publish_stats(graph, version)
                 s.error_message = ""
             else:
@@ -249,6 +280,8 @@ class WalkSession:
             for _ in range(n):
                 self._forward()
             stepped = n
+        # New goals, paths, directions; then the route, target and error to show.
+        self.control.update(self._hist_root[self._cursor % HISTORY][[0, 2]])
         self._update_live_state()
         return stepped
 
@@ -270,9 +303,14 @@ class WalkSession:
         self._hist_yaw[h] = _yaw_between(fr.local_quat[0], self.group.local_quat[src, 0])
         self._trail[self._n_emitted % TRAIL] = fr.root_pos_m
         self._n_emitted += 1
+        self._ring.append(fr)
+        if self._live_quality and not self.threaded and self._ring.n % RECORD_EVERY == 0:   # recorder: in step
+            self.quality.measure()
         self._cursor = self._n_emitted - 1
         log = self.walker.transitions
-        while self._n_seen_transitions < len(log):
+        # A transition is logged when the walk makes its first blended frame; with footskate cleanup that is up to
+        # ~0.8 s before the frame comes out: mark it when it is shown.
+        while self._n_seen_transitions < len(log) and log[self._n_seen_transitions].frame <= fr.index:
             rec = log[self._n_seen_transitions]
             self._n_seen_transitions += 1
             self._markers.append(fr.root_pos_m.copy())
@@ -283,6 +321,9 @@ class WalkSession:
 
     def _update_live_state(self) -> None:
         s = self.state
+        q, ring = self.quality.result
+        if ring is self._ring:   # not yet measured for a restarted walk: keep it empty
+            s.quality = q
         h = self._cursor % HISTORY
         _, blending, clip, frame = self._hist_info[h]
         s.current_clip = str(self.group.clip_names[clip])
@@ -294,8 +335,9 @@ class WalkSession:
             if source == id(self.walker.transitions):   # not yet computed for a restarted walk: keep NaN
                 s.avg_distance, s.n_transitions = value, count
         else:
-            s.avg_distance = average_transition_distance(self.walker.transitions)
-            s.n_transitions = len(self.walker.transitions)
+            shown = self.walker.transitions[:self._n_seen_transitions]
+            s.avg_distance = average_transition_distance(shown)
+            s.n_transitions = len(shown)
         if not np.isnan(s.avg_distance) and (s.avg_history.n == 0 or s.avg_history.view()[0][-1] < s.walk_time_s):
             s.avg_history.append(s.walk_time_s, s.avg_distance)
 
@@ -324,7 +366,8 @@ class WalkSession:
         c, sn = np.cos(yaw), np.sin(yaw)
         rot = np.array([[c, 0.0, sn], [0.0, 1.0, 0.0], [-sn, 0.0, c]])   # R_y(yaw), mg convention
         mom = self.data.momentum
-        frame = SceneFrame(joint_pos_m=pos, blend_weight=1.0 if blending else 0.0)
+        frame = SceneFrame(joint_pos_m=pos, blend_weight=1.0 if blending and s.show_blend_tint else 0.0,
+                           figure=s.figure)
         com = rot @ (mom.com_m[src] - root_src) + root_w
         if s.show_com:
             frame.com_m = com
@@ -339,7 +382,13 @@ class WalkSession:
             frame.trail_m = np.concatenate([self._trail[idx[:-1:3]], self._trail[idx[-1:]]]) if n > 2 else None
         if s.show_markers and self._markers:
             frame.markers_m = np.array(self._markers)
+        frame.ground_lines, frame.ground_flags = control_overlays(s, root_w)
         return frame
+
+    @property
+    def root_m(self) -> np.ndarray:
+        """[3] world root position of the frame shown."""
+        return self._hist_root[self._cursor % HISTORY].copy()
 
     def camera_focus(self) -> np.ndarray:
         """Where the follow camera looks: above the root, at chest height."""
@@ -349,7 +398,7 @@ class WalkSession:
     def heatmap(self):
         """(values [R, C], marks x, marks y, title) for the current clip and the clip of the last transition."""
         db = self.data.db
-        if db.dense is None or "D" not in db.dense:
+        if db.dense is None and db.frame_inputs is None:
             return None
         ranges = self.group.clip_ranges
         ca = int(self._hist_info[self._cursor % HISTORY, 2])
@@ -359,7 +408,8 @@ class WalkSession:
         if getattr(self, "_heat_key", None) != key:
             (a0, a1), (b0, b1) = ranges[ca], ranges[cb]
             step = max(1, max(a1 - a0, b1 - b0) // 160)
-            values = np.nan_to_num(db.dense["D"][a0:a1:step, b0:b1:step], nan=0.0).astype(np.float32)
+            # mgcore.distance.GroupDatabase.fields: the clip pair's block on demand (milliseconds), then subsampled
+            values = np.nan_to_num(db.fields((a0, a1), (b0, b1))["D"][::step, ::step], nan=0.0).astype(np.float32)
             g = self.graph
             sel = (g.trans_a >= a0) & (g.trans_a < a1) & (g.trans_b >= b0) & (g.trans_b < b1)
             # ImPlot draws row 0 at the top: y counts rows from the top edge.

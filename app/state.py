@@ -12,12 +12,17 @@ import numpy as np
 
 MODES = ("pointcloud", "momentum", "hybrid")
 MODE_LABELS = {"pointcloud": "point cloud", "momentum": "momentum", "hybrid": "hybrid"}
+FIGURES = ("body", "stick")
+FIGURE_LABELS = {"body": "body", "stick": "stick figure"}
 # Slider ranges cover the report's grids (pc 0.003–0.030 m², lin 10–100 kg·m/s, ang 1.5–15 kg·m²/s).
 PC_RANGE = (0.001, 0.1)      # m², log scale
 LIN_RANGE = (0.0, 150.0)     # kg·m/s
 ANG_RANGE = (0.0, 30.0)      # kg·m²/s
 SPEED_RANGE = (0.1, 4.0)
 SPEED_STEPS = (0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
+CONTROL_MODES = ("random", "path", "goal", "steer")
+MIN_TRANSITION_RANGE = (0.0, 10.0)  # s
+STEER_SPEED_RANGE = (0.3, 2.5)     # m/s
 
 
 class ScrollingBuffer:
@@ -92,9 +97,31 @@ class AppState:
     show_trail: bool = True
     show_markers: bool = True
     show_heatmap: bool = False
+    show_blend_tint: bool = False     # tint the character while a transition blend plays (off: most frames blend)
+    figure: str = "body"              # "body" (the body's capsules) or "stick" (bones as lines, joints as dots)
     p_scale_m: float = 0.01           # arrow metres per kg·m/s
     l_scale_m: float = 0.05           # arrow metres per kg·m²/s
     quit_request: bool = False
+
+    # -- control (app/control_ui.py edits these, app/control_session.py hands them to mgcore.control) --
+    control_mode: str = "random"      # one of CONTROL_MODES
+    goal_xz: list[float] | None = None         # [x, z] m, the goal of "goal" mode
+    path_xz: list[list[float]] | None = None   # [[x, z], ...] m, the path of "path" mode
+    steer_xz: list[float] = field(default_factory=lambda: [0.0, -1.0])   # unit floor direction of "steer" mode
+    steer_speed_m_s: float = 1.3      # desired walking speed of "steer" mode
+    control_version: int = 0          # bumped by every control request; the session reacts when it moves
+    min_transition_s: float = 1.0     # the walker's minimum time between transitions
+    cleanup: bool = True              # footskate cleanup of the walker's output
+    walker_options_version: int = 0   # bumped when min_transition_s or cleanup change
+    drawing_xz: list[list[float]] | None = None   # the stroke being dragged, shown until the path is set
+    route_xz: list[list[float]] | None = None     # the controller's planned floor route (published per frame)
+    followed_xz: list[list[float]] | None = None  # path mode: the polyline the planner follows (corners rounded)
+    target_xz: list[float] | None = None          # the point the controller aims at now
+    path_error_m: float = float("nan")            # distance of the root to the target path (path mode)
+    path_error_mean_m: float = float("nan")       # ... its mean and max over the frames since the path was set
+    path_error_max_m: float = float("nan")
+    control_reached: bool = False
+    control_message: str = ""         # why a request could not be followed (shown in the Control panel)
 
     # -- live walk statistics --
     current_clip: str = ""
@@ -105,11 +132,15 @@ class AppState:
     avg_distance: float = float("nan")    # m², mean D of the transitions taken so far
     avg_history: ScrollingBuffer = field(default_factory=ScrollingBuffer)
     walk_time_s: float = 0.0
+    quality: dict = field(default_factory=dict)   # the walk's quality numbers (mgcore.quality), background thread
 
     # -- diagnostics --
     frame_ms: dict = field(default_factory=dict)   # name -> ms of the last frame (walk, scene, ui, present)
     fps_measured: float = 0.0
     widget_rects: dict = field(default_factory=dict)  # name -> (x0, y0, x1, y1) of a slider's bar, for input tests
+    # panel title -> (x0, y0, x1, y1, ideal content width, ideal content height) of the last frame, for layout tests
+    panel_rects: dict = field(default_factory=dict)
+    avg_plot_limits: tuple = ()       # (x0, x1, y0, y1) of the average-distance plot's axes, last frame
 
     def graph_params(self) -> tuple[str, float, float, float]:
         return self.mode, self.pc, self.lin, self.ang

@@ -12,12 +12,25 @@ import math
 import numpy as np
 from imgui_bundle import imgui, implot
 
-from app.state import ANG_RANGE, LIN_RANGE, MODE_LABELS, MODES, PC_RANGE, SPEED_RANGE, SPEED_STEPS, AppState
+from app.quality_ui import gui_quality
+from app.state import (
+    ANG_RANGE,
+    FIGURE_LABELS,
+    FIGURES,
+    LIN_RANGE,
+    MODE_LABELS,
+    MODES,
+    PC_RANGE,
+    SPEED_RANGE,
+    SPEED_STEPS,
+    AppState,
+)
 
 PANEL_W = 340
+MIN_PANEL_W = 220   # narrow displays: two side panels share the width down to this, text wraps inside them
 KEYS_HELP = (
     ("Space", "pause / resume"),
-    ("Left / Right", "step one frame back / forward (paused)"),
+    ("Left / Right", "step one frame back / forward (paused; they steer in steer mode)"),
     ("+ / -", "playback speed x0.1 .. x4"),
     ("R", "restart the walk with a new seed"),
     ("F", "camera: follow the character / free"),
@@ -25,6 +38,10 @@ KEYS_HELP = (
     ("U", "hide / show the panels"),
     ("Esc", "quit"),
     ("Mouse", "left drag orbit, right or middle drag pan, wheel zoom"),
+    ("W A S D", "steer (relative to the camera; arrows too, in steer mode)"),
+    ("Gamepad", "left stick steers, its deflection sets the speed"),
+    ("Click", "goal mode: set the goal on the ground"),
+    ("Drag", "path mode: draw the path on the ground (Ctrl + drag orbits)"),
 )
 RED = imgui.ImVec4(1.0, 0.35, 0.3, 1.0)
 YELLOW = imgui.ImVec4(1.0, 0.85, 0.2, 1.0)
@@ -47,6 +64,12 @@ def set_mode(state: AppState, mode: str) -> None:
         state.graph_params_version += 1
 
 
+def set_figure(state: AppState, figure: str) -> None:
+    if figure not in FIGURES:
+        raise ValueError(f"unknown figure {figure!r}; figures are {', '.join(FIGURES)}")
+    state.figure = figure
+
+
 def set_speed(state: AppState, speed: float) -> None:
     state.speed = float(min(max(speed, SPEED_RANGE[0]), SPEED_RANGE[1]))
 
@@ -61,6 +84,9 @@ def change_speed(state: AppState, direction: int) -> None:
 def restart(state: AppState, seed: int | None = None) -> None:
     state.seed = state.seed + 1 if seed is None else int(seed)
     state.restart_request = True
+
+
+KEY_NAMES = ("space", "left", "right", "+", "-", "r", "f", "h", "u", "escape")   # handle_key's names
 
 
 def handle_key(state: AppState, key: str) -> None:
@@ -87,13 +113,52 @@ def handle_key(state: AppState, key: str) -> None:
 
 
 # -- panels -------------------------------------------------------------------------------------------------------
-def _panel(title: str, x: float, y: float, h: float = 0.0) -> bool:
-    """A panel at (x, y) on first use; PANEL_W wide, and with h = 0 as high as its content, every frame (the content
-    grows once the data has loaded)."""
+def panel_width() -> float:
+    """PANEL_W, or less on a narrow display so that a left and a right panel leave the middle free."""
+    return float(min(PANEL_W, max(MIN_PANEL_W, (imgui.get_io().display_size.x - 40) / 2)))
+
+
+def _panel(title: str, x: float, y: float, h: float = 0.0, state: AppState | None = None,
+           below: str | None = None) -> bool:
+    """A panel at (x, y) on first use; panel_width() wide, and with h = 0 as high as its content, every frame (the
+    content grows once the data has loaded). With `state`, its rectangle goes into state.panel_rects, and a panel
+    `below` another one is pushed down whenever that one grows over it (wrapped text makes panels taller)."""
     imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.first_use_ever)
-    imgui.set_next_window_size(imgui.ImVec2(PANEL_W, h), imgui.Cond_.always if h == 0 else imgui.Cond_.first_use_ever)
+    if state is not None and below in state.panel_rects and title in state.panel_rects:
+        ax0, ay0, ax1, ay1 = state.panel_rects[below][:4]
+        x0, y0, x1, _ = state.panel_rects[title][:4]
+        if x0 < ax1 and ax0 < x1 and ay0 <= y0 < ay1 + 10:
+            imgui.set_next_window_pos(imgui.ImVec2(x0, ay1 + 10), imgui.Cond_.always)
+    imgui.set_next_window_size(imgui.ImVec2(panel_width(), h),
+                               imgui.Cond_.always if h == 0 else imgui.Cond_.first_use_ever)
     expanded, _ = imgui.begin(title)
+    if state is not None:
+        _remember_panel(state, title)
     return expanded
+
+
+def _remember_panel(state: AppState, title: str) -> None:
+    """The current window's rectangle and its ideal content size (as wide as its widest unwrapped item): layout
+    tests check that the panels stay on screen and that no text runs past a panel's edge."""
+    pos, size = imgui.get_window_pos(), imgui.get_window_size()
+    ideal = imgui.internal.get_current_window().content_size_ideal
+    state.panel_rects[title] = (pos.x, pos.y, pos.x + size.x, pos.y + size.y, ideal.x, ideal.y)
+
+
+def _push_width_for_label(label: str) -> None:
+    """Widgets as wide as leaves room for `label` to their right (the longest label of the group): on a narrow
+    panel the labels are not cut. Pair with imgui.pop_item_width()."""
+    label_w = imgui.calc_text_size(label).x + imgui.get_style().item_inner_spacing.x
+    imgui.push_item_width(max(60.0, min(imgui.calc_item_width(), imgui.get_content_region_avail().x - label_w)))
+
+
+def _text(text: str, color=None) -> None:
+    """Text wrapped at the panel's edge (never cut), optionally coloured."""
+    if color is not None:
+        imgui.push_style_color(imgui.Col_.text, color)
+    imgui.text_wrapped(text)
+    if color is not None:
+        imgui.pop_style_color()
 
 
 def _remember_rect(state: AppState, name: str) -> None:
@@ -104,21 +169,21 @@ def _remember_rect(state: AppState, name: str) -> None:
 
 
 def gui_data(state: AppState) -> None:
-    if _panel("Data", 10, 10):
-        imgui.text_wrapped(f"folder: {state.folder}")
-        imgui.text(f"clips: {len(state.clip_names)}    frames: {state.n_frames}    fps: {state.fps:g}")
+    if _panel("Data", 10, 10, state=state):
+        _text(f"folder: {state.folder}")
+        _text(f"clips: {len(state.clip_names)}    frames: {state.n_frames}    fps: {state.fps:g}")
         if len(state.group_ids) > 1:
             idx = state.group_ids.index(state.group_id) if state.group_id in state.group_ids else 0
             changed, idx = imgui.combo("skeleton", idx, state.group_labels)
             if changed:
                 state.group_request = state.group_ids[idx]
         else:
-            imgui.text(f"skeleton group: {state.group_id}")
+            _text(f"skeleton group: {state.group_id}")
         scales = sorted(set(round(s, 6) for s in state.unit_scale_m))
-        imgui.text("unit scale: " + ", ".join(f"{s:g} m/unit" for s in scales))
-        imgui.text(f"body mass: {state.body_mass_kg:g} kg")
+        _text("unit scale: " + ", ".join(f"{s:g} m/unit" for s in scales))
+        _text(f"body mass: {state.body_mass_kg:g} kg")
         if state.load_errors:
-            imgui.text_colored(RED, f"{len(state.load_errors)} files skipped")
+            _text(f"{len(state.load_errors)} files skipped", RED)
             if imgui.is_item_hovered():
                 imgui.set_tooltip("\n".join(state.load_errors[:20]))
         if state.clip_names and imgui.tree_node("clip list"):
@@ -129,7 +194,7 @@ def gui_data(state: AppState) -> None:
 
 
 def gui_graph(state: AppState) -> None:
-    if _panel("Graph", 10, 190):
+    if _panel("Graph", 10, 190, state=state, below="Data"):
         for mode in MODES:
             if imgui.radio_button(MODE_LABELS[mode], state.mode == mode):
                 set_mode(state, mode)
@@ -137,6 +202,7 @@ def gui_graph(state: AppState) -> None:
         imgui.new_line()
         uses_pc = state.mode in ("pointcloud", "hybrid")
         uses_mom = state.mode in ("momentum", "hybrid")
+        _push_width_for_label("ang (kg·m²/s)")
         imgui.begin_disabled(not uses_pc)
         changed, v = imgui.slider_float("pc (m²)", state.pc, *PC_RANGE, "%.4f", imgui.SliderFlags_.logarithmic)
         _remember_rect(state, "pc")
@@ -153,47 +219,44 @@ def gui_graph(state: AppState) -> None:
         if changed:
             set_threshold(state, "ang", v)
         imgui.end_disabled()
+        imgui.pop_item_width()
         imgui.separator()
         s = state.graph_stats
         if state.graph_building:
             imgui.text_colored(YELLOW, "rebuilding graph ...")
         if s:
-            imgui.text(f"nodes {s.get('nodes', 0)}    edges {s.get('edges', 0)}    "
-                       f"transitions {s.get('transitions', 0)}")
-            imgui.text(f"density {_fmt(s.get('density_report'))} (report)   "
-                       f"{_fmt(s.get('density_directed'))} (directed)")
+            _text(f"nodes {s.get('nodes', 0)}    edges {s.get('edges', 0)}    "
+                  f"transitions {s.get('transitions', 0)}")
+            _text(f"density {_fmt(s.get('density_report'))} (report)   "
+                  f"{_fmt(s.get('density_directed'))} (directed)")
             if imgui.is_item_hovered():
                 imgui.set_tooltip("report: 2|E| / (|V|(|V|-1));  directed: |E| / (|V|(|V|-1)), as networkx")
             cov = s.get("coverage", float("nan"))
-            imgui.text(f"coverage {_fmt(cov, '.1%')} of frames")
+            _text(f"coverage {_fmt(cov, '.1%')} of frames")
         if state.graph_message:
-            imgui.text_colored(YELLOW, state.graph_message)
+            _text(state.graph_message, YELLOW)
     imgui.end()
 
 
 def gui_live(state: AppState, viewport_w: float) -> None:
-    if _panel("Live", viewport_w - PANEL_W - 10, 10):
-        imgui.text(f"clip: {state.current_clip}   frame {state.current_frame}")
+    if _panel("Live", viewport_w - panel_width() - 10, 10, state=state):
+        _text(f"clip: {state.current_clip}   frame {state.current_frame}")
         if state.blending:
             imgui.text_colored(YELLOW, "playing a transition blend")
         else:
             imgui.text("playing the clip")
-        imgui.text(f"transitions taken: {state.n_transitions}    walk time {state.walk_time_s:.1f} s")
+        _text(f"transitions taken: {state.n_transitions}    walk time {state.walk_time_s:.1f} s")
         t = state.last_transition
         if t:
-            imgui.text(f"last: D {t['D']:.4f} m²  lin {t['lin']:.1f}  ang {t['ang']:.2f}")
+            _text(f"last: D {t['D']:.4f} m²  lin {t['lin']:.1f}  ang {t['ang']:.2f}")
         else:
-            imgui.text("last: none yet")
-        imgui.text(f"average transition distance: {_fmt(state.avg_distance, '.5f')} m²")
-        xs, ys = state.avg_history.view()
-        if implot.begin_plot("##avg", imgui.ImVec2(-1, 130)):
-            implot.setup_axes("walk time (s)", "avg D (m²)", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
-            if len(xs):
-                implot.plot_line("avg D", np.ascontiguousarray(xs), np.ascontiguousarray(ys))
-            implot.end_plot()
+            _text("last: none yet")
+        _text(f"average transition distance: {_fmt(state.avg_distance, '.5f')} m²")
+        gui_avg_plot(state)
+        gui_quality(state)
         imgui.separator()
-        imgui.text(f"speed x{state.speed:g}" + ("   PAUSED" if state.paused else "")
-                   + ("   follow" if state.follow else "   free camera"))
+        _text(f"speed x{state.speed:g}" + ("   PAUSED" if state.paused else "")
+              + ("   follow" if state.follow else "   free camera"))
         changed, v = imgui.slider_float("speed", state.speed, *SPEED_RANGE, "x%.2f", imgui.SliderFlags_.logarithmic)
         if changed:
             set_speed(state, v)
@@ -206,18 +269,69 @@ def gui_live(state: AppState, viewport_w: float) -> None:
     imgui.end()
 
 
+def avg_plot_limits(xs: np.ndarray, ys: np.ndarray) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) axes of the average-distance plot: the whole series with a margin, so the curve is never cut
+    off (ImPlot's auto-fit lags the data and let the curve run out of the plot)."""
+    finite = np.isfinite(ys)
+    if not finite.any():
+        return 0.0, 1.0, 0.0, 1.0
+    lo, hi = float(ys[finite].min()), float(ys[finite].max())
+    pad = 0.08 * (hi - lo) if hi > lo else max(0.1 * abs(hi), 1e-4)
+    x0 = float(xs[0])
+    return x0, max(float(xs[-1]), x0 + 1.0), lo - pad, hi + pad
+
+
+def gui_avg_plot(state: AppState) -> None:
+    """The average transition distance over walk time; its axes follow the data every frame."""
+    xs, ys = state.avg_history.view()
+    x0, x1, y0, y1 = avg_plot_limits(xs, ys)
+    # Shorter on short displays, so that the Live panel still fits (a 640x360 recording lays out 450 px high).
+    height = float(np.clip(imgui.get_io().display_size.y - 370, 70, 130))
+    if implot.begin_plot("##avg", imgui.ImVec2(-1, height), implot.Flags_.no_legend):   # one line: no legend
+        # A short plot keeps its tick labels and drops the axis titles (the line above the plot names it).
+        titles = ("walk time (s)", "avg D (m²)") if height >= 100 else ("", "")
+        implot.setup_axes(*titles)
+        implot.setup_axis_limits(implot.ImAxis_.x1, x0, x1, implot.Cond_.always)
+        implot.setup_axis_limits(implot.ImAxis_.y1, y0, y1, implot.Cond_.always)
+        # Few enough y ticks for their labels never to overlap (ImPlot's own crowd a short plot).
+        ticks = np.linspace(y0, y1, max(2, min(5, int(height // 32))) + 2)[1:-1]
+        implot.setup_axis_ticks(implot.ImAxis_.y1, ticks.tolist(), [f"{v:.3g}" for v in ticks])
+        if len(xs):
+            implot.plot_line("avg D", np.ascontiguousarray(xs), np.ascontiguousarray(ys))
+        lim = implot.get_plot_limits()
+        state.avg_plot_limits = (lim.x.min, lim.x.max, lim.y.min, lim.y.max)
+        implot.end_plot()
+
+
+def _same_line_if_fits(label: str) -> None:
+    """imgui.same_line() when a checkbox or radio button labelled `label` still fits on the current row."""
+    style = imgui.get_style()
+    width = imgui.get_frame_height() + style.item_inner_spacing.x + imgui.calc_text_size(label).x
+    right = imgui.get_window_pos().x + imgui.get_window_size().x - style.window_padding.x
+    if imgui.get_item_rect_max().x + style.item_spacing.x + width <= right:
+        imgui.same_line()
+
+
 def gui_overlays(state: AppState) -> None:
-    _, state.show_com = imgui.checkbox("COM", state.show_com)
-    imgui.same_line()
-    _, state.show_momentum = imgui.checkbox("p, L arrows", state.show_momentum)
-    imgui.same_line()
-    _, state.show_trail = imgui.checkbox("trail", state.show_trail)
-    imgui.same_line()
-    _, state.show_markers = imgui.checkbox("transitions", state.show_markers)
-    _, state.show_heatmap = imgui.checkbox("distance matrix of the current clip pair", state.show_heatmap)
+    for i, (label, name) in enumerate((("COM", "show_com"), ("p, L arrows", "show_momentum"), ("trail", "show_trail"),
+                                       ("transitions", "show_markers"), ("tint blends", "show_blend_tint"))):
+        if i:
+            _same_line_if_fits(label)
+        _, value = imgui.checkbox(label, getattr(state, name))
+        setattr(state, name, value)
+        if name == "show_blend_tint" and imgui.is_item_hovered():
+            imgui.set_tooltip("tint the character yellow while a transition blend plays")
+    _, state.show_heatmap = imgui.checkbox("distance matrix", state.show_heatmap)
+    if imgui.is_item_hovered():
+        imgui.set_tooltip("the distance matrix of the current clip pair, with the graph's transitions")
+    imgui.text("figure:")
+    for figure in FIGURES:
+        _same_line_if_fits(FIGURE_LABELS[figure])
+        if imgui.radio_button(FIGURE_LABELS[figure], state.figure == figure):
+            set_figure(state, figure)
     if state.show_momentum:
         imgui.text_colored(imgui.ImVec4(0.15, 0.85, 0.35, 1), f"p: 1 m = {1 / state.p_scale_m:g} kg·m/s")
-        imgui.same_line()
+        _same_line_if_fits(f"L: 1 m = {1 / state.l_scale_m:g} kg·m²/s")
         imgui.text_colored(imgui.ImVec4(0.85, 0.25, 0.85, 1), f"L: 1 m = {1 / state.l_scale_m:g} kg·m²/s")
 
 
@@ -243,11 +357,12 @@ def gui_status(state: AppState, viewport_w: float, viewport_h: float) -> None:
         imgui.set_next_window_size(imgui.ImVec2(min(560, viewport_w - 20), 0))
         flags = imgui.WindowFlags_.no_title_bar | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_move
         imgui.begin("##status", None, flags)
+        _remember_panel(state, "##status")
         if state.loading:
-            imgui.text(state.load_message or "loading ...")
+            _text(state.load_message or "loading ...")
             imgui.progress_bar(state.load_progress, imgui.ImVec2(-1, 0), f"{state.load_progress:.0%}")
         if state.error_message:
-            imgui.text_colored(RED, state.error_message)
+            _text(state.error_message, RED)
         imgui.end()
     if state.frame_ms:
         imgui.set_next_window_pos(imgui.ImVec2(viewport_w - 10, viewport_h - 10), imgui.Cond_.always,
@@ -265,8 +380,9 @@ def gui_heatmap(state: AppState, heatmap) -> None:
     if heatmap is None or not state.show_heatmap:
         return
     values, marks_x, marks_y, title = heatmap
-    if _panel("Distance matrix", 10, 470, 250):
-        imgui.text(title)
+    y = max(10.0, min(470.0, imgui.get_io().display_size.y - 260))
+    if _panel("Distance matrix", 10, y, 250, state=state):
+        _text(title)
         implot.push_colormap(implot.Colormap_.viridis)
         if implot.begin_plot("##heat", imgui.ImVec2(-1, -1), implot.Flags_.no_legend):
             n_rows, n_cols = values.shape
@@ -288,6 +404,9 @@ def draw_ui(state: AppState, viewport_w: float, viewport_h: float, heatmap=None)
         gui_data(state)
         gui_graph(state)
         gui_live(state, viewport_w)
+        from app.control_ui import gui_control  # here: control_ui uses this module's panel helpers
+
+        gui_control(state, viewport_w)
         gui_heatmap(state, heatmap)
     gui_help(state, viewport_w, viewport_h)
     gui_status(state, viewport_w, viewport_h)

@@ -14,7 +14,7 @@ import ctypes
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +40,9 @@ class ViewerOptions(SessionOptions):
     fps: float = 30.0  # the motion's working rate
     show_ui: bool = True
     stats_out: Path | None = None   # bench: write the frame-time breakdown as JSON
+    script: list[dict] = field(default_factory=list)   # timed actions as in `mg record --script`
+    figure: str = "body"            # "body" or "stick"
+    blend_tint: bool = False
 
 
 class _Loader(threading.Thread):
@@ -61,7 +64,8 @@ class _Loader(threading.Thread):
         try:
             self.data = load_data(o.folder, fps=o.fps, scale=o.scale, group_id=self.group_id, body_table=o.body,
                                   mass_kg=o.mass, window=o.window, weights=o.weights, use_cache=o.use_cache,
-                                  cache_dir=o.cache_dir, progress=self._progress, build_in_child=True)
+                                  cache_dir=o.cache_dir, progress=self._progress, build_in_child=True,
+                                  load_options=o.load_options())
         except LoadFailure as exc:
             self.error = str(exc)
         except Exception as exc:  # noqa: BLE001 - shown in the window instead of killing it
@@ -90,24 +94,30 @@ def _open_window(size: tuple[int, int], vsync: bool):
     return glfw, window
 
 
-def _handle_input(state: AppState, camera) -> None:
-    """Keys and mouse from ImGui's IO, only when ImGui does not want them itself."""
+def _handle_input(state: AppState, camera, control=None, gamepad_axes=None) -> None:
+    """Keys and mouse from ImGui's IO, only when ImGui does not want them itself. `control` (an
+    app.control_ui.ControlInput) reads goal clicks, path strokes, steering keys and the gamepad stick first; a left
+    drag it uses for a path does not orbit the camera."""
     from imgui_bundle import imgui
 
     from app import ui
 
     io = imgui.get_io()
+    used_left = control.handle(state, camera, gamepad_axes) if control is not None else False
+    steering = state.control_mode == "steer"   # the arrow keys steer instead of stepping frames
     if not io.want_capture_keyboard:
         keys = {imgui.Key.space: "space", imgui.Key.left_arrow: "left", imgui.Key.right_arrow: "right",
                 imgui.Key.keypad_add: "+", imgui.Key.equal: "+", imgui.Key.keypad_subtract: "-",
                 imgui.Key.minus: "-", imgui.Key.r: "r", imgui.Key.f: "f", imgui.Key.h: "h", imgui.Key.u: "u",
                 imgui.Key.escape: "escape"}
         for key, name in keys.items():
+            if steering and name in ("left", "right"):
+                continue
             if imgui.is_key_pressed(key, repeat=name in ("left", "right")):
                 ui.handle_key(state, name)
     if not io.want_capture_mouse:
         dx, dy = io.mouse_delta.x, io.mouse_delta.y
-        if imgui.is_mouse_down(0) and (dx or dy):
+        if imgui.is_mouse_down(0) and (dx or dy) and not used_left:
             camera.orbit(dx, dy)
         if (imgui.is_mouse_down(1) or imgui.is_mouse_down(2)) and (dx or dy):
             camera.pan(dx, dy, io.display_size.y)
@@ -118,6 +128,8 @@ def _handle_input(state: AppState, camera) -> None:
 
 def run_viewer(opts: ViewerOptions, log=print) -> int:
     from app.camera import OrbitCamera
+    from app.control_input import read_gamepad
+    from app.control_ui import ControlInput
     from app.frame import draw_frame
     from app.session import WalkSession
 
@@ -146,12 +158,16 @@ def run_viewer(opts: ViewerOptions, log=print) -> int:
         state = AppState(mode=opts.mode, pc=DEFAULT_PC if opts.pc is None else opts.pc,
                          lin=DEFAULT_LIN if opts.lin is None else opts.lin,
                          ang=DEFAULT_ANG if opts.ang is None else opts.ang, seed=opts.seed, show_ui=opts.show_ui,
-                         loading=True, folder=str(opts.folder))
+                         loading=True, folder=str(opts.folder), figure=opts.figure,
+                         show_blend_tint=opts.blend_tint, min_transition_s=opts.min_transition_s,
+                         cleanup=opts.cleanup)
         camera = OrbitCamera()
+        control_input = ControlInput()
         loader = _Loader(opts, state, opts.group)
         loader.start()
         session: WalkSession | None = None
         frames_done = 0
+        script = ScriptPlayer(opts.script)
         exit_code = 0
         last_t = time.perf_counter()
         timings: dict[str, list[float]] = {"walk": [], "scene": [], "ui": [], "present": [], "frame": [],
@@ -169,7 +185,7 @@ def run_viewer(opts: ViewerOptions, log=print) -> int:
                 imgui.end_frame()
                 time.sleep(0.05)
                 continue
-            _handle_input(state, camera)
+            _handle_input(state, camera, control_input, read_gamepad(glfw))
 
             if loader is not None and not loader.is_alive():
                 if loader.error:
@@ -198,6 +214,7 @@ def run_viewer(opts: ViewerOptions, log=print) -> int:
                 dt = 1.0 / session.fps   # test mode: a fixed step, reproducible frames
             t1 = time.perf_counter()
             if session is not None and loader is None:
+                script.play(state, session.fps)
                 session.update(dt)
                 camera.update_follow(session.camera_focus(), dt)
             t2 = time.perf_counter()
@@ -247,6 +264,28 @@ def run_viewer(opts: ViewerOptions, log=print) -> int:
         glfw.terminate()
 
 
+class ScriptPlayer:
+    """Timed actions of `mg view --script` (the recorder's format and callbacks, app.record.apply_action): an action
+    with "frame": N runs before the N-th walking frame (0: the first), "time_s": t at frame round(t * fps)."""
+
+    def __init__(self, actions: list[dict]):
+        self.actions, self.frame, self._next = list(actions), 0, 0
+        self._at: list[int] | None = None
+
+    def play(self, state: AppState, fps: float) -> None:
+        from app.record import apply_action
+
+        if self._at is None:   # the motion's fps is known once the data has loaded
+            self._at = [int(a["frame"]) if "frame" in a else int(round(float(a.get("time_s", 0)) * fps))
+                        for a in self.actions]
+            order = sorted(range(len(self.actions)), key=self._at.__getitem__)
+            self.actions, self._at = [self.actions[i] for i in order], [self._at[i] for i in order]
+        while self._next < len(self.actions) and self._at[self._next] <= self.frame:
+            apply_action(state, self.actions[self._next])
+            self._next += 1
+        self.frame += 1
+
+
 def _save_screenshot(ctx, w: int, h: int, path: Path) -> None:
     import imageio.v3 as iio
 
@@ -256,8 +295,10 @@ def _save_screenshot(ctx, w: int, h: int, path: Path) -> None:
     ctx.copy_framebuffer(fbo, ctx.screen)
     rgb = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
     fbo.release()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    iio.imwrite(path, rgb)
+    from mgcore.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        iio.imwrite(tmp, rgb, extension=".png")
 
 
 def _write_stats(path: Path, timings: dict, loading_ms: list[float], ctx, size) -> None:
@@ -270,4 +311,6 @@ def _write_stats(path: Path, timings: dict, loading_ms: list[float], ctx, size) 
     out["fps"] = 1e3 / out["mean_ms"]["frame"] if out["mean_ms"]["frame"] else None
     out["loading"] = {"frames": len(loading_ms), "max_frame_ms": max(loading_ms) if loading_ms else None,
                       "seconds": sum(loading_ms) / 1e3}
-    path.write_text(json.dumps(out, indent=1) + "\n")
+    from mgcore.atomic import atomic_write_text
+
+    atomic_write_text(path, json.dumps(out, indent=1) + "\n")

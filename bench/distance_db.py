@@ -1,15 +1,22 @@
-"""Benchmark of the distance database (issue #3). One run prints, on ../shared/data/bvh/cmu131 at its native 120 fps:
+"""Benchmark of the distance database (issues #3, #16). One run prints, on ../shared/data/bvh/cmu131 at its native
+120 fps (every pair evaluated; candidates kept, dense fields on demand):
 
-1. mg's cold wall time and pairs/s for the whole database (no cache, default window 40 frames);
+1. mg's cold build: wall time, pairs/s and CPU ns per pair (process CPU time / pairs: meaningful on a loaded
+   machine), default window 40 frames, corresponding-frame momentum; build + save to an empty cache, cached load,
+   and the cache entry's size;
 2. a naive per-pair reference (Python loop calling the per-pair numpy distance) on a random sample, extrapolated,
    and the ratio;
-3. this machine's limits measured in the same run (float32 matmul GFLOP/s, large-copy bandwidth, first-touch write
-   bandwidth) and which one bounds mg, with the fraction reached;
+3. this machine's limits measured in the same run (float64 matmul GFLOP/s, copy bandwidth) and each floor's share of
+   the build: the Gram GEMMs (2·(5P+5) float64 flops per pair with the k−1 overhang) at the measured matmul rate,
+   their memory traffic (written by BLAS, read by the kernel) at copy bandwidth, and the Gram GEMMs as timed in the
+   build's own tiles;
 4. peak RSS of the cmu131 build (its own subprocess) and of a synthetic ≥ 50,000-frame build (clips concatenated,
-   candidates only, 2 GB budget);
-5. mg's time on the 6 GAMES-105 clips at 30 fps (fairmotion's motion graph: 11–20 s on them).
+   2 GB budget);
+5. mg's time on the 6 GAMES-105 clips at 30 fps (fairmotion's motion graph: 11–20 s on them);
+6. first-run latency: `mg build` of the built-in data set in a fresh process with an empty numba cache and an empty
+   database cache (what a new user or a fresh CI machine pays), against the same with a warm numba cache.
 
-    python bench/distance_db.py [--data DIR] [--synthetic-frames 50000] [--skip-synthetic] [--json]
+    python bench/distance_db.py [--data DIR] [--synthetic-frames 50000] [--skip-synthetic] [--skip-first-run] [--json]
 """
 
 from __future__ import annotations
@@ -47,15 +54,49 @@ def load_group(path, fps):
 
 
 def warm_jit():
-    """Load (or compile, the first time ever) the numba kernels; numba caches them on disk."""
+    """Load (or compile, the first time ever) the numba kernel of a build; numba caches it on disk."""
     from mgcore.distance import build_from_arrays
 
     t0 = time.perf_counter()
     rng = np.random.default_rng(0)
     pos = rng.normal(size=(64, 4, 3))
-    build_from_arrays(pos, np.ones(4), [[0, 64]], 4, pos[:, 0], pos[:, 1])
-    build_from_arrays(pos, np.ones(4), [[0, 64]], 4, pos[:, 0], pos[:, 1], dense=False, block=16)
+    build_from_arrays(pos, np.ones(4), [[0, 64]], 4, pos[:, 0], pos[:, 1], block=16)
     return time.perf_counter() - t0
+
+
+def gram_seconds(g, mom, db) -> float:
+    """CPU seconds of the build's own Gram GEMMs, timed alone: every tile's row chunks, each with its k−1 overhang
+    and one-row halo, on the workspace's worker threads with single-threaded BLAS, as `distance.block_candidates`
+    computes them."""
+    from mgcore import distance, tiling
+
+    inp = db.kernel_inputs()
+    plan = tiling.plan_tiles(inp.n_frames, inp.window)
+    ws = distance.Workspace(inp.window)
+    k = inp.window
+    jobs = []
+    for tile in plan.tiles:
+        (h0, h1), (g0, g1) = tile.computed_rows, tile.computed_cols
+        lo, hi = tile.rows[0] - h0, tile.rows[1] - h0
+        for a0, a1 in tiling.row_chunks(h1 - h0, k):
+            c0, c1 = max(a0, lo), min(a1, hi)
+            if c0 < c1:
+                jobs.append((h0 + max(c0 - 1, 0), h0 + min(c1 + 1, h1 - h0), g0, g1))
+
+    def run(job):
+        r0, r1, g0, g1 = job
+        grams = ws.thread_grams(r1 - r0 + k - 1, g1 - g0 + k - 1)
+        ar, bc = slice(r0, r1 + k - 1), slice(g0, g1 + k - 1)
+        np.matmul(inp.a_xz[ar], inp.b_xz[bc].T, out=grams[0])
+        np.matmul(inp.a_xz[ar], inp.b_zx[bc].T, out=grams[1])
+        np.matmul(inp.a_y[ar], inp.b_y[bc].T, out=grams[2])
+
+    ws.map(run, jobs[:1])  # threads and buffers, outside the timing
+    c0 = time.process_time()
+    ws.map(run, jobs)
+    seconds = time.process_time() - c0
+    ws.close()
+    return seconds
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -84,17 +125,23 @@ def case_cmu131(data: Path) -> dict:
         t0 = time.perf_counter()
         _, info2 = load_or_build([g], cache_dir=tmp)
         warm_s = time.perf_counter() - t0
+        cache_bytes = sum(p.stat().st_size for p in Path(tmp).iterdir())
+    best = int(np.argmin(times))
     return {"frames": g.n_frames, "fps": g.fps, "window": db.window, "pairs": db.n_pairs, "mode": db.mode,
-            "build_s": min(times), "build_s_all": times, "build_cpu_s": cpu[int(np.argmin(times))],
-            "pairs_per_s": db.n_pairs / min(times),
+            "momentum_pairing": db.momentum_pairing,
+            "build_s": times[best], "build_s_all": times, "build_cpu_s": cpu[best],
+            "pairs_per_s": db.n_pairs / times[best], "cpu_ns_per_pair": cpu[best] / db.n_pairs * 1e9,
+            "gram_cpu_s": gram_seconds(g, mom, db), "points": int(g.joint_mask.sum()),
             "candidates": {k: len(t) for k, t in db.candidates.items()},
             "load_s": load_s, "momentum_s": mom_s, "jit_s": jit_s,
             "build_and_save_s": cold_cached_s, "cached_load_s": warm_s, "cached": info2["cached"],
+            "cache_bytes": cache_bytes, "load_avg": os.getloadavg(),
             "rss_before_build_mb": rss_before, "peak_rss_mb": peak_rss_mb()}
 
 
 def case_synthetic(data: Path, frames: int) -> dict:
-    from mgcore.distance import build_from_arrays, default_window, plan_blocks
+    from mgcore import tiling
+    from mgcore.distance import build_from_arrays, default_window
 
     g, mom, _, _ = load_group(data / "cmu131", 30)
     reps = -(-frames // g.n_frames)
@@ -106,15 +153,37 @@ def case_synthetic(data: Path, frames: int) -> dict:
     ranges = np.stack([stops - lengths, stops], axis=1)
     k = default_window(g.fps)
     budget = 2e9
-    dense, block = plan_blocks(n, k, budget)
+    block = tiling.plan_tiles(n, k, budget).tile
     warm_jit()
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     db = build_from_arrays(big_pos, np.ones(pos.shape[1]), ranges, k, np.concatenate([mom.linear] * reps),
-                           np.concatenate([mom.angular] * reps), max_memory_bytes=budget)
+                           np.concatenate([mom.angular] * reps), force=np.concatenate([mom.grf_n] * reps),
+                           torque=np.concatenate([mom.torque_n_m] * reps), max_memory_bytes=budget)
     seconds = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     return {"frames": n, "clips": int(len(lengths)), "fps": g.fps, "window": k, "pairs": n * n, "mode": db.mode,
             "block": block, "budget_bytes": budget, "seconds": seconds, "pairs_per_s": n * n / seconds,
+            "cpu_ns_per_pair": cpu / (n * n) * 1e9,
             "candidates": {kk: len(t) for kk, t in db.candidates.items()}, "peak_rss_mb": peak_rss_mb()}
+
+
+def first_run() -> dict:
+    """`mg build` of the built-in data set in fresh processes: empty numba cache + empty database cache (a new
+    user), then warm numba cache + empty database cache (every later build of new data)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as numba_dir:
+        for name in ("empty_numba_cache_s", "warm_numba_cache_s"):
+            with tempfile.TemporaryDirectory() as cache_dir:
+                env = {**os.environ, "NUMBA_CACHE_DIR": numba_dir, "MG_CACHE_DIR": cache_dir}
+                t0 = time.perf_counter()
+                proc = subprocess.run([sys.executable, "-m", "mgcore.cli", "build", "--json"], env=env, cwd=ROOT,
+                                      capture_output=True, text=True, check=True)
+                out[name] = time.perf_counter() - t0
+                info = json.loads(proc.stdout)
+                out["pairs"] = info["pairs"]
+                out[name.replace("_s", "_build_s")] = info["seconds"]
+    out["load_avg"] = os.getloadavg()
+    return out
 
 
 def run_case(args_list: list[str]) -> dict:
@@ -199,23 +268,26 @@ def games105(data: Path) -> dict:
 
 
 def analyse(cmu: dict, lim: dict) -> dict:
-    """Which limit bounds mg: the work it does, against the machine's measured rates."""
-    n, k, p = cmu["frames"], cmu["window"], 31
+    """Each floor of the candidates-first build against the build: the work it must do, at the machine's rates."""
+    from mgcore import tiling
+
+    n, k, p = cmu["frames"], cmu["window"], cmu["points"]
     pairs = cmu["pairs"]
-    # Three float64 Gram products per row block: K = 2P+2, 2P+2, P+1; the blocks overhang by k−1 frames.
-    gemm_flops = 2.0 * (n + k) * (n + k) * (2 * (2 * p + 2) + (p + 1))
-    dense_bytes = 24.0 * pairs  # six float32 fields, first touch
-    gram_bytes = 2 * 24.0 * (n + k) * (n + k)  # written by BLAS, read by the kernel (float64 ×3)
+    plan = tiling.plan_tiles(n, k)
+    # Three float64 Gram products per tile: K = 2P+2, 2P+2, P+1, over the computed block with its k−1 overhang.
+    cells = sum((t.computed_shape[0] + k - 1) * (t.computed_shape[1] + k - 1) for t in plan.tiles)
+    gemm_flops = 2.0 * cells * (2 * (2 * p + 2) + (p + 1))
+    gram_bytes = 2 * 24.0 * cells  # written by BLAS, read once by the streaming kernel (float64 ×3)
     t = cmu["build_s"]
     t_flops = gemm_flops / (lim["matmul_f64_gflops"] * 1e9)
-    t_touch = dense_bytes / (lim["first_touch_write_gb_s"] * 1e9)
-    t_copy = (dense_bytes + gram_bytes) / (lim["copy_gb_s"] * 1e9)
-    bound = max(("matmul (f64 Gram products)", t_flops), ("first-touch writes of the dense output", t_touch),
-                ("memory traffic at copy bandwidth", t_copy), key=lambda x: x[1])
-    return {"gemm_gflop": gemm_flops / 1e9, "min_s_at_f64_matmul": t_flops, "min_s_first_touch": t_touch,
-            "min_s_copy_bandwidth": t_copy, "bound": bound[0], "fraction_of_bound": bound[1] / t,
-            "cpu_per_pair_ns": cmu["build_cpu_s"] / pairs * 1e9,
-            "achieved_gflops": gemm_flops / t / 1e9, "achieved_gb_s": (dense_bytes + gram_bytes) / t / 1e9}
+    t_copy = gram_bytes / (lim["copy_gb_s"] * 1e9)
+    cpu = cmu["build_cpu_s"]
+    return {"gemm_gflop": gemm_flops / 1e9, "min_s_at_f64_matmul": t_flops, "min_s_copy_bandwidth": t_copy,
+            "share_gemm_at_peak": t_flops / t, "share_gram_traffic": t_copy / t,
+            "share_gram_as_built": cmu["gram_cpu_s"] / cpu, "cpu_per_pair_ns": cpu / pairs * 1e9,
+            "gram_cpu_per_pair_ns": cmu["gram_cpu_s"] / pairs * 1e9,
+            "stream_cpu_per_pair_ns": (cpu - cmu["gram_cpu_s"]) / pairs * 1e9,
+            "achieved_gflops": gemm_flops / t / 1e9}
 
 
 def main() -> int:
@@ -223,6 +295,7 @@ def main() -> int:
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
     ap.add_argument("--synthetic-frames", type=int, default=50_000)
     ap.add_argument("--skip-synthetic", action="store_true")
+    ap.add_argument("--skip-first-run", action="store_true")
     ap.add_argument("--naive-sample", type=int, default=1000)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--case", choices=("cmu131", "synthetic"), help=argparse.SUPPRESS)
@@ -244,41 +317,46 @@ def main() -> int:
     if not args.skip_synthetic:
         res["synthetic"] = run_case(["--case", "synthetic", "--data", str(args.data),
                                      "--synthetic-frames", str(args.synthetic_frames)])
+    if not args.skip_first_run:
+        res["first_run"] = first_run()
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
     c, nv, lim, an, gm = res["cmu131"], res["naive"], res["limits"], res["analysis"], res["games105"]
-    print(f"machine: {lim['threads']} cores, load average {', '.join(f'{x:.1f}' for x in lim['load_avg'])}")
+    print(f"machine: {lim['threads']} cores, load average {', '.join(f'{x:.1f}' for x in lim['load_avg'])}"
+          + (" (LOADED: timings are not idle-machine numbers)" if lim["load_avg"][0] > 1.0 else ""))
+    runs = [round(x, 3) for x in c["build_s_all"]]
     print(f"1. cmu131 at {c['fps']:.0f} fps: {c['frames']} frames, {c['pairs']:,} ordered pairs, window {c['window']}, "
-          f"{c['mode']}: cold build {c['build_s']:.3f} s (best of {[round(x, 3) for x in c['build_s_all']]}), "
-          f"{c['pairs_per_s'] / 1e6:.1f} M pairs/s; candidates {c['candidates']}")
+          f"{c['momentum_pairing']} momentum: cold build {c['build_s']:.3f} s (of {runs}), "
+          f"{c['pairs_per_s'] / 1e6:.1f} M pairs/s, {c['cpu_ns_per_pair']:.1f} ns CPU/pair; "
+          f"candidates {c['candidates']}")
     print(f"   (not in the build: load {c['load_s']:.2f} s, momentum {c['momentum_s']:.2f} s, numba cache load "
-          f"{c['jit_s']:.2f} s; build + save to an empty cache {c['build_and_save_s']:.2f} s, "
-          f"then a cached load {c['cached_load_s']:.2f} s)")
+          f"{c['jit_s']:.2f} s; build + save to an empty cache {c['build_and_save_s']:.2f} s, then a cached load "
+          f"{c['cached_load_s']:.2f} s; cache entry {c['cache_bytes'] / 1e6:.1f} MB)")
     ratio = nv["extrapolated_s"] / c["build_s"]
     print(f"2. naive per-pair loop: {nv['s_per_pair'] * 1e6:.1f} us/pair on {nv['sample']} random pairs → "
           f"{nv['extrapolated_s']:.0f} s for all pairs; mg is {ratio:,.0f}x faster")
-    print(f"3. limits: float32 matmul {lim['matmul_f32_gflops']:.1f} GFLOP/s (float64 {lim['matmul_f64_gflops']:.1f}), "
-          f"copy {lim['copy_gb_s']:.2f} GB/s, first-touch writes {lim['first_touch_write_gb_s']:.2f} GB/s "
-          f"({lim['new_process_first_touch_gb_s']:.2f} GB/s in a new process: the first build of a process pays it "
-          f"for its {24 * c['pairs'] / 1e6:.0f} MB of dense output)")
-    print(f"   mg's floors: Gram products {an['gemm_gflop']:.1f} GFLOP → {an['min_s_at_f64_matmul']:.3f} s; dense "
-          f"output first touch {an['min_s_first_touch']:.3f} s; all traffic at copy bandwidth "
-          f"{an['min_s_copy_bandwidth']:.3f} s")
-    print(f"   the largest of these floors: {an['bound']}; mg runs at {an['fraction_of_bound']:.0%} of that speed "
-          f"({an['achieved_gflops']:.1f} GFLOP/s, {an['achieved_gb_s']:.2f} GB/s): neither limit binds, the time "
-          f"goes to the fused per-pair arithmetic ({an['cpu_per_pair_ns']:.0f} ns CPU per pair, "
-          f"{c['build_cpu_s']:.2f} s CPU for {c['build_s']:.2f} s wall)")
+    print(f"3. limits: float64 matmul {lim['matmul_f64_gflops']:.1f} GFLOP/s (float32 {lim['matmul_f32_gflops']:.1f}), "
+          f"copy {lim['copy_gb_s']:.2f} GB/s")
+    print(f"   floors: Gram GEMMs {an['gemm_gflop']:.1f} GFLOP → {an['min_s_at_f64_matmul']:.3f} s at peak matmul "
+          f"({an['share_gemm_at_peak']:.0%} of the build); Gram traffic {an['min_s_copy_bandwidth']:.3f} s "
+          f"({an['share_gram_traffic']:.0%}); the build's own Grams: {an['gram_cpu_per_pair_ns']:.1f} ns CPU/pair "
+          f"({an['share_gram_as_built']:.0%} of its CPU), the streaming pass {an['stream_cpu_per_pair_ns']:.1f} ns")
     print(f"4. peak RSS, cmu131 build: {c['peak_rss_mb']:.0f} MB (before the build: {c['rss_before_build_mb']:.0f} MB)")
     if "synthetic" in res:
         s = res["synthetic"]
         print(f"   synthetic: {s['frames']:,} frames ({s['clips']} clips at {s['fps']:.0f} fps), {s['pairs']:,} pairs, "
-              f"{s['mode']}, budget {s['budget_bytes'] / 1e9:.1f} GB: {s['seconds']:.1f} s "
-              f"({s['pairs_per_s'] / 1e6:.1f} M pairs/s), peak RSS {s['peak_rss_mb']:.0f} MB, "
+              f"budget {s['budget_bytes'] / 1e9:.1f} GB: {s['seconds']:.1f} s ({s['pairs_per_s'] / 1e6:.1f} M pairs/s, "
+              f"{s['cpu_ns_per_pair']:.1f} ns CPU/pair), peak RSS {s['peak_rss_mb']:.0f} MB, "
               f"candidates {s['candidates']}")
     print(f"5. GAMES-105, {gm['clips']} clips, {gm['frames']} frames at {gm['fps']:.0f} fps: "
           f"build {gm['build_s']:.3f} s, with load and momentum {gm['total_s']:.2f} s "
           "(fairmotion's motion graph: 11-20 s)")
+    if "first_run" in res:
+        f = res["first_run"]
+        print(f"6. first run, `mg build` of the built-in set ({f['pairs']:,} pairs) in a fresh process: empty numba "
+              f"cache {f['empty_numba_cache_s']:.2f} s, warm numba cache {f['warm_numba_cache_s']:.2f} s "
+              f"(load average {f['load_avg'][0]:.1f})")
     return 0
 
 

@@ -25,6 +25,7 @@ from mgcore.body import build_body, compute_momentum  # noqa: E402
 from mgcore.dataset import load_motions  # noqa: E402
 from mgcore.distance import build_database  # noqa: E402
 from mgcore.graph import build_graph, naive_reference_graph  # noqa: E402
+from mgcore.walk import Walker  # noqa: E402
 
 TARGET_MS = {30: 20.0, 120: 100.0}
 
@@ -79,7 +80,7 @@ def bench_fps(folder: Path, fps: int) -> None:
           f"{time_ms(g.to_networkx):.1f} ms, walker CSR {time_ms(lambda: (g._lazy.clear(), g.out_edges())):.3f} ms")
 
     g = build_graph(db, group, "hybrid", 0.015, 50.0, 7.5)
-    w = g.walker(0)
+    w = Walker(g, 0)
     n = int(60 * fps)
     per = np.empty(n)
     for f in range(n):
@@ -90,7 +91,7 @@ def bench_fps(folder: Path, fps: int) -> None:
     print(f"walker next_frame over a 60 s walk ({n} frames, {len(w.transitions)} transitions): mean {per.mean():.3f} "
           f"ms, p99 {np.percentile(per, 99):.3f} ms, max {per.max():.3f} ms (target <= 1 ms per frame)")
     t = time.perf_counter()
-    g.walker(0).take(n)
+    Walker(g, 0).take(n)
     print(f"walker take({n}) in bulk: {(time.perf_counter() - t) * 1e3:.1f} ms")
 
 

@@ -1,6 +1,7 @@
-"""Scale benchmark (issue #9): the database build on synthetic data at 20 k / 50 k / 100 k frames, single process vs
-a dask LocalCluster (`local:2`), optionally vs the torch kernel on a GPU; pairs/s, peak RSS per process, the fitted
-exponent of time against frames, and a projection to 1 M frames.
+"""Scale benchmark (issues #9, #16): the candidates-first database build on synthetic data at 20 k / 50 k / 100 k
+frames, single process vs a dask LocalCluster (`local:2`), optionally vs the torch kernel on a GPU; pairs/s, CPU ns
+per pair (process CPU time / pairs, all processes of the build: meaningful on a loaded machine), the share of the
+Gram GEMM floor, peak RSS per process, the fitted exponent of time against frames, and a projection to 1 M frames.
 
 Synthetic data: the shared games105 clips at 30 fps, tiled until the frame count is reached. Every copy gets its
 own random yaw and ground offset (which the alignment removes), a constant 1 cm Gaussian offset per joint and a 2 %
@@ -12,6 +13,7 @@ Each measurement runs in a fresh subprocess so peak RSS is its own; a sampling t
 
     python bench/scale.py                        # 20k, 50k, 100k × single, local:2
     python bench/scale.py --frames 10000 20000 --modes single local:2 cuda
+    python bench/scale.py --modes single cuda       # when a GPU is lent
     python bench/scale.py --json out.json
 """
 
@@ -40,7 +42,8 @@ CAPS = {"default": None, "report": {"D": 0.03, "lin": 100.0, "ang": 15.0},
 
 
 def synthetic(n_frames: int, seed: int = 0):
-    """(positions [N, P, 3] m, weights [P], clip_ranges [C, 2], window, linear [N, 3], angular [N, 3])."""
+    """(positions [N, P, 3] m, weights [P], clip_ranges [C, 2], window, linear [N, 3], angular [N, 3]) and the
+    keyword arguments force, torque [N, 3] (rotated and scaled with their copy like the momenta)."""
     from mgcore.body import build_body, compute_momentum
     from mgcore.dataset import load_motions
     from mgcore.distance import default_window
@@ -64,11 +67,60 @@ def synthetic(n_frames: int, seed: int = 0):
         return np.einsum("cij,fj->cfi", rot, v) * rng.normal(1.0, 0.02, (copies, 1, 1))
 
     lin, ang = momenta(momentum.linear), momenta(momentum.angular)
+    force, torque = momenta(momentum.grf_n), momenta(momentum.torque_n_m)
     ranges = (group.clip_ranges[None, :, :] + f * np.arange(copies)[:, None, None]).reshape(-1, 2)
     ranges = ranges[ranges[:, 0] < n_frames]
     ranges[-1, 1] = n_frames
-    return (pos.reshape(-1, base.shape[1], 3)[:n_frames], np.ones(base.shape[1]), ranges,
-            default_window(group.fps), lin.reshape(-1, 3)[:n_frames], ang.reshape(-1, 3)[:n_frames])
+    return ((pos.reshape(-1, base.shape[1], 3)[:n_frames], np.ones(base.shape[1]), ranges,
+             default_window(group.fps), lin.reshape(-1, 3)[:n_frames], ang.reshape(-1, 3)[:n_frames]),
+            {"force": force.reshape(-1, 3)[:n_frames], "torque": torque.reshape(-1, 3)[:n_frames]})
+
+
+def cpu_seconds(pids: list[int]) -> float:
+    """User + system CPU seconds so far of the processes `pids` (this one and any Dask workers)."""
+    import psutil
+
+    total = 0.0
+    for pid in pids:
+        t = psutil.Process(pid).cpu_times()
+        total += t.user + t.system
+    return total
+
+
+def gram_share(arrays, kwargs) -> dict:
+    """CPU time of one full tile's Gram GEMMs (the floor of this design: 2·(5P+5) float64 flops per pair), computed
+    as the build computes them (per row chunk, on the workspace's threads, single-threaded BLAS), against the whole
+    tile's streaming candidate pass, in this process."""
+    from mgcore import distance, tiling
+
+    inp = distance.prepare_kernel(*arrays, **kwargs)
+    plan = tiling.plan_tiles(inp.n_frames, inp.window)
+    tile = plan.tiles[min(1, len(plan.tiles) - 1)]
+    ws = distance.Workspace(inp.window)
+    k = inp.window
+    distance.block_candidates(inp, tile.rows, tile.cols, workspace=ws)
+    c0 = time.process_time()
+    distance.block_candidates(inp, tile.rows, tile.cols, workspace=ws)
+    c1 = time.process_time()
+    (h0, h1), (g0, g1) = tile.computed_rows, tile.computed_cols
+    lo, hi = tile.rows[0] - h0, tile.rows[1] - h0
+    jobs = [(h0 + max(max(a0, lo) - 1, 0), h0 + min(min(a1, hi) + 1, h1 - h0))
+            for a0, a1 in tiling.row_chunks(h1 - h0, k) if max(a0, lo) < min(a1, hi)]
+
+    def run(job):
+        r0, r1 = job
+        grams = ws.thread_grams(r1 - r0 + k - 1, g1 - g0 + k - 1)
+        ar, bc = slice(r0, r1 + k - 1), slice(g0, g1 + k - 1)
+        np.matmul(inp.a_xz[ar], inp.b_xz[bc].T, out=grams[0])
+        np.matmul(inp.a_xz[ar], inp.b_zx[bc].T, out=grams[1])
+        np.matmul(inp.a_y[ar], inp.b_y[bc].T, out=grams[2])
+
+    c2 = time.process_time()
+    ws.map(run, jobs)
+    c3 = time.process_time()
+    ws.close()
+    return {"tile_pairs": tile.n_pairs, "tile_cpu_ns_per_pair": (c1 - c0) / tile.n_pairs * 1e9,
+            "gram_cpu_ns_per_pair": (c3 - c2) / tile.n_pairs * 1e9, "gram_share": (c3 - c2) / max(c1 - c0, 1e-9)}
 
 
 class PeakRSS:
@@ -111,18 +163,22 @@ def measure(n_frames: int, mode: str, worker_threads: str, caps_name: str = "def
 
     from mgcore import distance
 
-    arrays = synthetic(n_frames)
-    warm = synthetic(2000, seed=1)
+    arrays, extra = synthetic(n_frames)
+    warm, warm_extra = synthetic(2000, seed=1)
     caps = CAPS[caps_name]
     result = {"frames": n_frames, "mode": mode, "pairs": n_frames * n_frames, "numba_threads": nb.get_num_threads(),
-              "caps": caps_name}
+              "caps": caps_name, "load_avg": os.getloadavg()}
+    pids = [os.getpid()]
     if mode == "single":
-        distance.build_from_arrays(*warm, dense=False)  # compile and fault in outside the timing
+        distance.build_from_arrays(*warm, **warm_extra)  # compile and fault in outside the timing
         with PeakRSS([os.getpid()]) as rss:
+            c0 = cpu_seconds(pids)
             t0 = time.perf_counter()
-            db = distance.build_from_arrays(*arrays, dense=False, caps=caps)
+            db = distance.build_from_arrays(*arrays, caps=caps, **extra)
             seconds = time.perf_counter() - t0
+            cpu = cpu_seconds(pids) - c0
         result["peak_rss_mb"] = {"client": rss.peak_mb[os.getpid()]}
+        result.update(gram_share(arrays, extra))
     elif mode.startswith("local:"):
         from mgcore.distributed import build_from_arrays_distributed, dask_client
 
@@ -130,33 +186,40 @@ def measure(n_frames: int, mode: str, worker_threads: str, caps_name: str = "def
                                                                int(worker_threads))
         result["worker_threads"] = worker_threads
         with dask_client(mode) as client:
-            build_from_arrays_distributed(*warm, client=client, dense=False, threads=threads)
-            pids = list(client.run(os.getpid).values())
-            with PeakRSS([os.getpid(), *pids]) as rss:
+            build_from_arrays_distributed(*warm, client=client, threads=threads, **warm_extra)
+            workers = list(client.run(os.getpid).values())
+            pids = [os.getpid(), *workers]
+            with PeakRSS(pids) as rss:
+                c0 = cpu_seconds(pids)
                 t0 = time.perf_counter()
-                db = build_from_arrays_distributed(*arrays, client=client, dense=False, threads=threads, caps=caps)
+                db = build_from_arrays_distributed(*arrays, client=client, threads=threads, caps=caps, **extra)
                 seconds = time.perf_counter() - t0
+                cpu = cpu_seconds(pids) - c0
         peaks = rss.peak_mb
-        result["peak_rss_mb"] = {"client": peaks[os.getpid()], **{f"worker{i}": peaks[p] for i, p in enumerate(pids)}}
+        result["peak_rss_mb"] = {"client": peaks[os.getpid()],
+                                 **{f"worker{i}": peaks[p] for i, p in enumerate(workers)}}
     else:
         from mgcore.gpu import build_from_arrays_torch, resolve_device
 
         device = resolve_device(mode)
         import torch
 
-        build_from_arrays_torch(*warm, device=device, dense=False)
+        build_from_arrays_torch(*warm, device=device, **warm_extra)
         if device.startswith("cuda"):
             torch.cuda.synchronize()
             torch.cuda.reset_peak_memory_stats()
         with PeakRSS([os.getpid()]) as rss:
+            c0 = cpu_seconds(pids)
             t0 = time.perf_counter()
-            db = build_from_arrays_torch(*arrays, device=device, dense=False, caps=caps)
+            db = build_from_arrays_torch(*arrays, device=device, caps=caps, **extra)
             seconds = time.perf_counter() - t0
+            cpu = cpu_seconds(pids) - c0
         result["peak_rss_mb"] = {"client": rss.peak_mb[os.getpid()]}
         if device.startswith("cuda"):
             result["peak_gpu_mb"] = torch.cuda.max_memory_allocated() / MB
             result["gpu"] = torch.cuda.get_device_name()
-    result.update(seconds=seconds, pairs_per_s=n_frames * n_frames / seconds,
+    result.update(seconds=seconds, pairs_per_s=n_frames * n_frames / seconds, cpu_s=cpu,
+                  cpu_ns_per_pair=cpu / (n_frames * n_frames) * 1e9,
                   candidates={k: len(v) for k, v in db.candidates.items()})
     return result
 
@@ -169,15 +232,18 @@ def fit_exponent(frames, seconds) -> float:
 
 
 def report(rows: list[dict], target: float = 1e6) -> str:
-    lines = ["| frames | mode | caps | time (s) | pairs/s | peak RSS per process (MB) | candidates (pc / mom) |",
-             "|---:|---|---|---:|---:|---|---:|"]
+    lines = ["| frames | mode | caps | time (s) | pairs/s | CPU ns/pair | Gram share | peak RSS per process (MB) "
+             "| candidates (pc / mom) | load avg |",
+             "|---:|---|---|---:|---:|---:|---:|---|---:|---:|"]
     for r in rows:
         rss = ", ".join(f"{k} {v:.0f}" for k, v in r["peak_rss_mb"].items())
         if "peak_gpu_mb" in r:
             rss += f", GPU {r['peak_gpu_mb']:.0f}"
         c = r["candidates"]
+        share = f"{r['gram_share']:.0%}" if "gram_share" in r else "–"
         lines.append(f"| {r['frames']:,} | {r['mode']} | {r['caps']} | {r['seconds']:.1f} | "
-                     f"{r['pairs_per_s'] / 1e6:.1f} M | {rss} | {c['pointcloud']:,} / {c['momentum']:,} |")
+                     f"{r['pairs_per_s'] / 1e6:.1f} M | {r['cpu_ns_per_pair']:.1f} | {share} | {rss} | "
+                     f"{c['pointcloud']:,} / {c['momentum']:,} | {r['load_avg'][0]:.1f} |")
     lines.append("")
     by_mode: dict[tuple[str, str], list[dict]] = {}
     for r in rows:
@@ -227,7 +293,7 @@ def main(argv=None) -> int:
             row = json.loads(found[-1][len("RESULT "):])
             rows.append(row)
             print(f"{n:>8,} frames  {mode:<8} {row['seconds']:8.1f} s  {row['pairs_per_s'] / 1e6:7.1f} M pairs/s  "
-                  f"peak RSS {row['peak_rss_mb']}", flush=True)
+                  f"{row['cpu_ns_per_pair']:6.1f} ns CPU/pair  peak RSS {row['peak_rss_mb']}", flush=True)
     print()
     print(report(rows))
     if args.json:

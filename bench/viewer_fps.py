@@ -6,8 +6,11 @@
 2. In process: the walker + blending cost per frame (`Walker.next_frame()` over a long walk, blends included) as a
    fraction of the 16.7 ms frame budget, and the latency from a threshold change to new graph stats through the
    background graph builder (the UI must see them within 100 ms).
+3. With --steer (issue 15: >= 60 fps while steering): the same window while the character is steered, with a new
+   direction every frame (a `mg view --script` of steer actions turning once every 6 s, what held keys under an
+   orbiting camera ask), and the walker's cost per frame with the steering controller deciding at each node.
 
-    python bench/viewer_fps.py [DIR] [--frames 600]
+    python bench/viewer_fps.py [DIR] [--frames 600] [--steer]
 """
 
 from __future__ import annotations
@@ -63,7 +66,13 @@ print((time.perf_counter() - t0) / 250 * 1e3)
 """
 
 
-def window_fps(data_dir: str, frames: int) -> dict:
+def steer_script(frames: int, fps: float = 30.0, period_s: float = 6.0) -> list[dict]:
+    """A steer action every frame, the direction turning once every period_s."""
+    a = 2.0 * np.pi * np.arange(frames) / (fps * period_s)
+    return [{"frame": int(i), "steer": [float(np.cos(t)), float(np.sin(t))]} for i, t in enumerate(a)]
+
+
+def window_fps(data_dir: str, frames: int, script: list[dict] | None = None) -> dict:
     if shutil.which("Xvfb") is None:
         raise SystemExit("Xvfb is not installed (apt-get install xvfb)")
     proc, display = _xvfb()
@@ -71,8 +80,13 @@ def window_fps(data_dir: str, frames: int) -> dict:
         with tempfile.TemporaryDirectory() as tmp:
             stats = Path(tmp) / "stats.json"
             env = dict(os.environ, DISPLAY=display, MG_CACHE_DIR=str(Path(tmp) / "cache"))
+            extra = []
+            if script is not None:
+                (Path(tmp) / "script.json").write_text(json.dumps(script))
+                extra = ["--script", str(Path(tmp) / "script.json")]
             subprocess.run([sys.executable, "-m", "mgcore.cli", "view", data_dir, "--frames", str(frames),
-                            "--no-vsync", "--size", "1280x720", "--stats", str(stats)], check=True, env=env, cwd=ROOT)
+                            "--no-vsync", "--size", "1280x720", "--stats", str(stats), *extra], check=True, env=env,
+                           cwd=ROOT)
             out = json.loads(stats.read_text())
             empty = subprocess.run([sys.executable, "-c", EMPTY_WINDOW], check=True, env=env, cwd=ROOT,
                                    capture_output=True, text=True)
@@ -83,18 +97,30 @@ def window_fps(data_dir: str, frames: int) -> dict:
         proc.wait(timeout=5)
 
 
-def walker_cost(data_dir: str, n: int = 3000) -> dict:
+def walker_cost(data_dir: str, n: int = 3000, steer: bool = False) -> dict:
+    """Walker.next_frame() per frame, footskate cleanup included; with `steer` under the steering controller, given
+    a new direction each frame (as the viewer does while keys are held)."""
     from app.loader import load_data
     from mgcore.graph import build_graph
+    from mgcore.walk import Walker
 
     data = load_data(Path(data_dir), use_cache=False)
     graph = build_graph(data.db, data.group, "hybrid", 0.02, 100.0, 20.0)
-    walker = graph.walker(seed=1)
+    walker = Walker(graph, seed=1, cleanup=True)   # as the viewer walks: footskate cleanup on by default
+    directions = np.array([a["steer"] for a in steer_script(n, float(data.group.fps))])
+    controller = None
+    if steer:
+        from mgcore.control import make_controller
+
+        controller = make_controller("steer", graph, direction_xz=directions[0], speed_m_s=1.3)
+        walker.set_controller(controller)
     t0 = time.perf_counter()
-    for _ in range(n):
+    for i in range(n):
+        if controller is not None:
+            controller.set_steer(directions[i])
         walker.next_frame()
     per_frame = (time.perf_counter() - t0) / n * 1e3
-    return {"walker_ms_per_frame": per_frame, "transitions": len(walker.transitions), "frames": n}
+    return {"walker_ms_per_frame": per_frame, "transitions": len(walker.transitions), "frames": n, "steer": steer}
 
 
 def rebuild_latency(data_dir: str, trials: int = 20) -> dict:
@@ -122,19 +148,22 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dir", nargs="?", default=str(DEFAULT_DIR))
     ap.add_argument("--frames", type=int, default=600)
+    ap.add_argument("--steer", action="store_true", help="steer the character, a new direction every frame")
     args = ap.parse_args()
-    win = window_fps(args.dir, args.frames)
-    walk = walker_cost(args.dir)
+    win = window_fps(args.dir, args.frames, steer_script(args.frames) if args.steer else None)
+    walk = walker_cost(args.dir, steer=args.steer)
     lat = rebuild_latency(args.dir)
     m = win["mean_ms"]
-    print(f"{win['renderer']}, {os.cpu_count()} CPUs, window {win['size'][0]}x{win['size'][1]}, {win['frames']} frames")
+    print(f"{win['renderer']}, {os.cpu_count()} CPUs, window {win['size'][0]}x{win['size'][1]}, {win['frames']} frames"
+          + (", steering (a new direction every frame)" if args.steer else ""))
     print(f"  {win['fps']:.1f} frames/s: frame {m['frame']:.2f} ms = walk {m['walk']:.2f} + scene {m['scene']:.2f} "
           f"+ ui {m['ui']:.2f} + present {m['present']:.2f} (+ events, rest)")
     print(f"  CPU time {m['cpu']:.1f} ms/frame over this process's threads (Xvfb's own work not counted): on 2 idle "
           f"cores at most {2e3 / m['cpu']:.0f} frames/s, at least {1e3 / m['cpu']:.0f} if nothing ran in parallel")
     print(f"  empty window (clear + swap, the floor of a frame under Xvfb) {win['empty_frame_ms']:.2f} ms; "
           f"a viewer frame = {m['frame'] / win['empty_frame_ms']:.1f}x it")
-    print(f"  walker + blending: {walk['walker_ms_per_frame']:.3f} ms per frame "
+    print(f"  walker + blending{' + steering controller' if args.steer else ''}: "
+          f"{walk['walker_ms_per_frame']:.3f} ms per frame "
           f"({walk['walker_ms_per_frame'] / 16.7:.1%} of a 60 Hz frame; {walk['transitions']} transitions "
           f"in {walk['frames']} frames)")
     print(f"  threshold change -> new stats in the UI: mean {lat['stats_latency_ms_mean']:.1f} ms, "

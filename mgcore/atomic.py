@@ -45,3 +45,37 @@ def atomic_write(path: str | os.PathLike, write: Callable, mode: str = "w") -> N
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write(path, lambda f: f.write(text))
+
+
+@contextmanager
+def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temp folder beside `path` to fill; when the block succeeds, it replaces `path` as a whole.
+
+    An exception or Ctrl-C inside the block removes the temp folder and leaves an existing `path` untouched, so an
+    interrupted run leaves the old output intact or nothing. On success an old `path` is first renamed aside, the
+    new folder renamed into place, then the old one deleted (two renames on the same filesystem: a crash between
+    them leaves the old output as `.NAME.old-*` beside it, never a mix of old and new files).
+    """
+    import shutil
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        yield tmp
+        os.chmod(tmp, 0o755)  # mkdtemp creates 0700; outputs are ordinary, shareable folders
+        if path.exists() or path.is_symlink():
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
+            os.rmdir(old)
+            os.replace(path, old)
+            try:
+                os.replace(tmp, path)
+            except BaseException:
+                os.replace(old, path)  # put the old output back
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

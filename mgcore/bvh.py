@@ -21,6 +21,9 @@ import numpy as np
 
 from mgcore.atomic import atomic_write_text
 
+# Plausible frame rates: outside them a Frame Time is a unit slip (ms), not a capture.
+FPS_RANGE = (1.0, 1000.0)
+FRAME_TIME_RANGE_S = (1.0 / FPS_RANGE[1], 1.0 / FPS_RANGE[0])
 CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_CANON = {c.lower(): c for c in CHANNEL_NAMES}
 
@@ -103,7 +106,10 @@ def read_bvh(path: str | os.PathLike) -> BVHFile:
     except OSError as exc:
         raise BVHError(path, None, f"cannot read file ({exc.strerror or exc})") from None
     try:
-        text = raw.decode("utf-8")
+        if raw.startswith((b"\xff\xfe", b"\xfe\xff")):  # UTF-16 with its byte-order mark (Windows tools)
+            text = raw.decode("utf-16")
+        else:
+            text = raw.decode("utf-8-sig")  # a UTF-8 byte-order mark is not part of 'HIERARCHY'
     except UnicodeDecodeError:
         text = raw.decode("latin-1")  # names in old exporters; numbers are ASCII either way
     bvh = parse_bvh_text(text, path)
@@ -282,12 +288,15 @@ def _parse_motion(lines, motion_idx, skeleton, channels, path) -> BVHFile:
     if n_frames < 0:
         raise err(idx, f"bad 'Frames:' value {n_frames} (expected a non-negative integer)")
     frame_time, idx = _header_value(lines, idx + 1, "Frame Time", path)
+    written = frame_time
     try:
         frame_time = float(frame_time)
     except ValueError:
         raise err(idx, f"bad 'Frame Time:' value {frame_time!r} (expected seconds per frame)") from None
     if not (np.isfinite(frame_time) and frame_time > 0):
         raise err(idx, f"bad 'Frame Time:' value {frame_time} (must be > 0 seconds)")
+    if not FRAME_TIME_RANGE_S[0] <= frame_time <= FRAME_TIME_RANGE_S[1]:
+        raise err(idx, _frame_time_message(frame_time, written))
     first = idx + 1
     n_channels = sum(len(c) for c in channels)
     if n_channels == 0:
@@ -307,6 +316,25 @@ def _parse_motion(lines, motion_idx, skeleton, channels, path) -> BVHFile:
     else:
         motion = np.zeros((0, n_channels))
     return BVHFile(str(path), skeleton, channels, motion, frame_time, first + 1)
+
+
+def _frame_time_message(frame_time: float, written: str | None = None) -> str:
+    """Why a Frame Time outside FPS_RANGE is refused, with the likely cause (`written`: the value as in the file)."""
+    lo, hi = FPS_RANGE
+    shown = written or f"{frame_time:g}"
+    msg = (f"'Frame Time: {shown}' is {1.0 / frame_time:.4g} fps, outside the plausible {lo:g}-{hi:g} fps "
+           f"({FRAME_TIME_RANGE_S[0]:g}-{FRAME_TIME_RANGE_S[1]:g} seconds per frame)")
+    hints = []
+    for unit, short, factor in (("milliseconds", "ms", 1e-3), ("microseconds", "us", 1e-6)):
+        if frame_time > 1.0 and lo <= 1.0 / (frame_time * factor) <= hi:
+            hints.append(f"{unit}? ({frame_time:g} {short} = {1.0 / (frame_time * factor):.4g} fps, "
+                         f"'Frame Time: {frame_time * factor:.8g}')")
+    if 10.0 <= frame_time <= hi and abs(frame_time - round(frame_time)) < 1e-6:  # 24, 30, 120: a rate, not a time
+        hints.append(f"a frame rate instead of a frame time? ({frame_time:g} fps is "
+                     f"'Frame Time: {1.0 / frame_time:.8g}')")
+    if frame_time < FRAME_TIME_RANGE_S[0]:
+        hints.append("a typo, or a unit other than seconds? (120 fps is 'Frame Time: 0.0083333')")
+    return msg + ": " + " or ".join(hints)
 
 
 def _header_value(lines, idx, key, path):
@@ -361,9 +389,11 @@ def write_bvh(
 ) -> None:
     """Write a BVH file atomically (temp file in the target folder, then rename).
 
-    skeleton offsets are in metres; root_pos_m `[F, 3]` is the root position *including* its OFFSET (as in a
-    MotionGroup); local_quat `[F, J, 4]` (x, y, z, w). The root gets 6 channels, other joints 3 rotation channels in
-    `rotation_order`, End Sites none. Values are written with 6 decimals; units_per_m=100 writes centimetres.
+    skeleton offsets are in metres; root_pos_m `[F, 3]` is the absolute root position (as in a MotionGroup);
+    local_quat `[F, J, 4]` (x, y, z, w). The root gets OFFSET 0 0 0 and 6 channels holding its absolute position, so
+    readers that add OFFSET + channels and readers that let channels replace the OFFSET (Blender, METHOD.md §5)
+    agree; the skeleton's root offset is ignored. Other joints get 3 rotation channels in `rotation_order`, End Sites
+    none. Values are written with 6 decimals; units_per_m=100 writes centimetres.
     """
     from mgcore.kinematics import quat_to_euler
 
@@ -381,6 +411,7 @@ def write_bvh(
         if p >= 0:
             children[p].append(j)
     offsets = skeleton.offsets * units_per_m
+    offsets[0] = 0.0  # root: the channels are the absolute position
     out: list[str] = ["HIERARCHY"]
 
     def emit(j: int, depth: int) -> None:
@@ -406,7 +437,7 @@ def write_bvh(
     out += ["MOTION", f"Frames: {n_frames}", f"Frame Time: {frame_time_s:.8f}"]
     joints = np.flatnonzero(~skeleton.is_end_site)  # hierarchy order == index order (parents[j] < j, depth-first)
     euler = quat_to_euler(local_quat[:, joints], order)  # [F, Jc, 3] degrees
-    root_channels = (root_pos_m - skeleton.offsets[0]) * units_per_m
+    root_channels = root_pos_m * units_per_m
     table = np.concatenate([root_channels, euler.reshape(n_frames, -1)], axis=1)
     buf = io.StringIO()
     np.savetxt(buf, table, fmt="%.6f", delimiter=" ")

@@ -1,10 +1,16 @@
 """On-disk cache of distance databases, keyed by file contents and every parameter that affects the result.
 
 Layout, per skeleton group: `db-<key>.bin` (every array's raw bytes, 64-byte aligned) and `db-<key>.json` (the
-manifest: parameters, storage mode, caps, each array's offset/dtype/shape, the data file's size and sha256). The
-manifest is written last, so it is the commit marker; both are written to a temp file and `os.replace`d. Loading
-checks format, key, size and checksum before trusting anything; a truncated or corrupt entry is reported with one
-warning line and rebuilt. Arrays come back as read-only memory maps, so a cached dense database costs no copy.
+manifest: parameters, caps, each array's offset/dtype/shape, the data file's size and checksum). The manifest is
+written last, so it is the commit marker; both are written to a temp file and `os.replace`d. Loading checks format,
+key, size and checksum before trusting anything; a truncated or corrupt entry is reported with one warning line and
+rebuilt.
+
+What is stored: the candidate tables (int32 frame indices; every field as float32, which is exact because the kernel
+rounds each field through float32) and the per-frame inputs (`distance.FrameInputs`: point cloud, weights, p, L,
+F_grf, τ in float64), from which `GroupDatabase.fields` recomputes any block of dense fields on demand. Dense
+matrices are never stored: they cost 32 bytes per pair (268 MB for cmu131 at 120 fps) and more time to write than to
+compute.
 
 A folder manifest `folder-<key>.json` (key: the folder's BVH file bytes + parameters) lists its groups' keys, so
 `mg build` on an unchanged folder loads the databases without parsing any BVH file.
@@ -29,16 +35,17 @@ from mgcore.bvh import find_bvh_files
 from mgcore.distance import (
     CANDIDATE_KINDS,
     DEFAULT_CAPS,
+    DEFAULT_PAIRING,
     FIELDS,
     CandidateTable,
+    FrameInputs,
     GroupDatabase,
     build_database,
+    check_pairing,
     default_window,
-    dense_bytes,
-    plan_blocks,
 )
 
-FORMAT_VERSION = 4  # bump when the kernel or the stored layout changes results
+FORMAT_VERSION = 5  # bump when the kernel or the stored layout changes results
 _ALIGN = 64
 _CHUNK = 8 << 20
 
@@ -56,11 +63,17 @@ class DatabaseParams:
     momentum_method: str = "central"
     max_memory_bytes: float = 2e9
     caps: dict = field(default_factory=lambda: dict(DEFAULT_CAPS))
+    momentum_pairing: str = DEFAULT_PAIRING  # "corresponding" (METHOD.md §6) or "endpoints" (the report's)
+    # How the loader shaped the frames (mgcore.dataset.load_motions keywords: trim, root_offset, group_by).
+    load: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        check_pairing(self.momentum_pairing)
 
     def key_dict(self) -> dict:
         d = asdict(self)
-        d.pop("max_memory_bytes")  # only the dense/candidates choice it leads to matters (added per group)
         d["caps"] = {k: float(v) for k, v in sorted(self.caps.items())}
+        d["load"] = {k: str(v) for k, v in sorted(self.load.items())}
         d["format"] = FORMAT_VERSION
         d["code"] = code_hash()
         return d
@@ -87,7 +100,8 @@ def file_sha256(path: str | os.PathLike) -> str:
 
 
 # The modules whose code decides a database's numbers: a change to any of them invalidates the cache.
-_CODE_MODULES = ("bvh.py", "kinematics.py", "dataset.py", "body.py", "distance.py")
+_CODE_MODULES = ("bvh.py", "kinematics.py", "dataset.py", "trim.py", "retarget.py", "body.py", "distance.py",
+                 "tiling.py")
 _code_hash_memo: list[str] = []
 
 
@@ -153,12 +167,11 @@ def group_key(group, params: DatabaseParams, file_hashes: dict[str, str] | None 
             file_hashes[path] = file_sha256(path)
         hashes.append(file_hashes[path])
     window = default_window(group.fps) if params.window is None else int(params.window)
-    dense, _ = plan_blocks(group.n_frames, window, params.max_memory_bytes)
+    load = {k: str(v) for k, v in sorted(getattr(group, "load_options", {}).items())}
+    # max_memory_bytes is in key_dict: the budget bounds (and may cut) the candidates and decides the tiles
     return _digest({"files": hashes, "clip_ranges": np.asarray(group.clip_ranges).tolist(),
                     "fps": float(group.fps), "scale_to_m": np.asarray(group.scale_to_m, float).tolist(),
-                    "n_frames": int(group.n_frames), "window": window, "dense": bool(dense),
-                    # without dense matrices the budget also bounds (and may cut) the candidates
-                    "budget": None if dense else float(params.max_memory_bytes), **params.key_dict()})
+                    "n_frames": int(group.n_frames), "window": window, "group_load": load, **params.key_dict()})
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -166,13 +179,16 @@ def group_key(group, params: DatabaseParams, file_hashes: dict[str, str] | None 
 
 
 def _db_arrays(db: GroupDatabase) -> dict[str, np.ndarray]:
+    """What an entry stores: clip ranges, the candidates (int32 indices, float32 fields: exact, see the module
+    docstring) and the per-frame inputs."""
     arrays = {"clip_ranges": np.asarray(db.clip_ranges, np.int64)}
-    if db.dense is not None:
-        for f in FIELDS:
-            arrays[f"dense/{f}"] = db.dense[f]
     for kind, table in db.candidates.items():
         for name, arr in table.arrays().items():
-            arrays[f"cand/{kind}/{name}"] = arr
+            arrays[f"cand/{kind}/{name}"] = arr.astype(np.int32 if name in ("a", "b") else np.float32)
+    if db.frame_inputs is not None:
+        fi = db.frame_inputs
+        arrays.update({"frames/positions_m": fi.positions_m, "frames/weights": fi.weights,
+                       "frames/vectors": fi.vectors})
     return arrays
 
 
@@ -201,7 +217,8 @@ def save_database(cache_dir: Path, key: str, db: GroupDatabase, extra: dict | No
     manifest = {
         "format": FORMAT_VERSION, "key": key, "data": data_path.name, "size": data_path.stat().st_size,
         "checksum": data_checksum(data_path), "arrays": layout, "window": db.window, "n_frames": db.n_frames,
-        "mode": db.mode, "weights": db.weights, "caps": db.caps, "group_id": db.group_id,
+        "mode": "candidates", "weights": db.weights, "caps": db.caps, "group_id": db.group_id,
+        "momentum_pairing": db.momentum_pairing,
         "seconds": db.seconds, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **(extra or {}),
     }
     text = json.dumps(manifest, indent=1, allow_nan=False)
@@ -243,21 +260,24 @@ def load_database(cache_dir: Path, key: str) -> GroupDatabase:
             else:
                 arrays[name] = np.memmap(dpath, dtype=dtype, mode="r", offset=spec["offset"], shape=shape)
         n = int(manifest["n_frames"])
-        dense = None
-        if manifest["mode"] == "dense":
-            dense = {f: arrays[f"dense/{f}"] for f in FIELDS}
-            if any(a.shape != (n, n) for a in dense.values()):
-                raise CacheError(f"{dpath.name}: dense shape mismatch")
         candidates = {}
         for kind in CANDIDATE_KINDS:
-            cols = {name: np.array(arrays[f"cand/{kind}/{name}"]) for name in ("a", "b", *FIELDS)}
+            cols = {name: np.array(arrays[f"cand/{kind}/{name}"], np.int64 if name in ("a", "b") else np.float64)
+                    for name in ("a", "b", *FIELDS)}
             if len({c.shape for c in cols.values()}) != 1:
                 raise CacheError(f"{dpath.name}: candidate columns of unequal length")
             candidates[kind] = CandidateTable(**cols)
+        frame_inputs = None
+        if "frames/positions_m" in arrays:
+            frame_inputs = FrameInputs(np.array(arrays["frames/positions_m"]), np.array(arrays["frames/weights"]),
+                                       np.array(arrays["frames/vectors"]))
+            if frame_inputs.positions_m.shape[0] != n or frame_inputs.vectors.shape != (4, n, 3):
+                raise CacheError(f"{dpath.name}: per-frame inputs of the wrong shape")
         return GroupDatabase(window=int(manifest["window"]), n_frames=n, clip_ranges=np.array(arrays["clip_ranges"]),
-                             dense=dense, candidates=candidates, weights=manifest["weights"],
+                             dense=None, candidates=candidates, weights=manifest["weights"],
                              caps=dict(manifest["caps"]), seconds=float(manifest["seconds"]),
-                             group_id=int(manifest["group_id"]))
+                             group_id=int(manifest["group_id"]), momentum_pairing=manifest["momentum_pairing"],
+                             frame_inputs=frame_inputs)
     except CacheError:
         raise
     except (KeyError, TypeError, ValueError, OSError) as exc:
@@ -325,11 +345,11 @@ def load_or_build(groups, params: DatabaseParams | None = None, *, cache_dir=Non
         mom = momenta[gi] if momenta is not None else compute_momentum(group, body, method=params.momentum_method)
         cb = None if progress is None else (lambda done, total, gi=gi: progress(gi, done, total))
         db = (builder or build_database)(group, mom, window=params.window, weights=params.weights, body=body,
-                            max_memory_bytes=params.max_memory_bytes, progress=cb, caps=params.caps)
+                                         max_memory_bytes=params.max_memory_bytes, progress=cb, caps=params.caps,
+                                         momentum_pairing=params.momentum_pairing)
         db.seconds = time.perf_counter() - t1
         try:
-            save_database(root, key, db, extra={"params": params.key_dict(), "clip_files": list(group.clip_files),
-                                                "dense_bytes": dense_bytes(db.n_frames)})
+            save_database(root, key, db, extra={"params": params.key_dict(), "clip_files": list(group.clip_files)})
         except OSError as exc:
             warn(f"cannot write the cache in {root}: {exc}")
         dbs.append(db)
@@ -346,7 +366,7 @@ def folder_key(path, params: DatabaseParams, file_hashes: dict[str, str] | None 
         if s not in file_hashes:
             file_hashes[s] = file_sha256(p)
         entries.append([s, file_hashes[s]])
-    return _digest({"files": entries, **params.key_dict(), "max_memory_bytes": params.max_memory_bytes})
+    return _digest({"files": entries, **params.key_dict()})
 
 
 def build_folder(path, params: DatabaseParams | None = None, *, cache_dir=None,
@@ -379,7 +399,7 @@ def build_folder(path, params: DatabaseParams | None = None, *, cache_dir=None,
     if load is None:
         from mgcore.dataset import load_motions
 
-        result = load_motions(path, fps=params.fps, scale=params.scale)
+        result = load_motions(path, fps=params.fps, scale=params.scale, **params.load)
     else:
         result = load()
     dbs, info = load_or_build(result, params, cache_dir=root, progress=progress, warn=warn, file_hashes=hashes,

@@ -1,13 +1,14 @@
-"""The distance-database block kernel on PyTorch tensors: CUDA GPUs, or the CPU for tests (issue #9).
+"""The distance-database tile kernel on PyTorch tensors: CUDA GPUs, or the CPU for tests (issue #9).
 
-It computes exactly what `mgcore.distance.compute_block` / `block_candidates` compute, from the same
-`KernelInputs`, with the same formulas in the same float64 order, rounded to the same float32 fields; only the k-long
-diagonal sums differ in summation order. The CPU path slides them down each row; here each window sum is one
-GEMM over "unfolded" windows: row i of A_win holds the k frames i..i+k−1 of the row-side Gram factor side by side, so
-(A_win · B_winᵀ)[i, j] = Σ_t Σ_q a[i+t, q] b[j+t, q], the sum the CPU kernel slides. GEMM is what a GPU does best,
-and it needs no sequential recurrence. Local minima use the same rules as `distance._minima_mask` (strict 8-neighbour
-minima within each clip pair, caps, trivial self-transitions excluded), evaluated as 8 shifted comparisons on the
-device, so only candidates travel back to the host.
+It computes what `mgcore.distance.compute_block` / `block_candidates` compute, from the same `KernelInputs` and the
+same `mgcore.tiling` plan, with the same formulas in the same float64 order, rounded to the same float32 fields; only
+the k-long diagonal sums differ in summation order. The CPU path slides them down each row; here each window sum is
+one GEMM over "unfolded" windows: row i of A_win holds the k frames i..i+k−1 of the row-side Gram factor side by side,
+so (A_win · B_winᵀ)[i, j] = Σ_t Σ_q a[i+t, q] b[j+t, q], the sum the CPU kernel slides. The corresponding-frame vector
+distances (p, L, F, τ) are the same kind of sum over per-frame 3-vectors. GEMM is what a GPU does best, and it needs
+no sequential recurrence. Local minima use the same rules as the CPU streaming pass (strict 8-neighbour minima within
+each clip pair, caps, trivial self-transitions excluded), evaluated as 8 shifted comparisons on the device, so only
+candidates travel back to the host.
 
 torch is optional (the `gpu` extra): nothing here imports it at module import time; `resolve_device` says clearly why
 a device cannot be used.
@@ -20,21 +21,28 @@ from collections.abc import Callable
 
 import numpy as np
 
+from mgcore import tiling
 from mgcore.distance import (
     CANDIDATE_KINDS,
     DEFAULT_CAPS,
+    DEFAULT_PAIRING,
     FIELDS,
     MOMENTUM_ANG_UNIT,
     MOMENTUM_LIN_UNIT,
+    VECTOR_FIELDS,
+    CandidateAccumulator,
     CandidateTable,
     GroupDatabase,
     KernelInputs,
     default_window,
     finish_database,
+    is_symmetric,
     point_cloud_weights,
     prepare_kernel,
+    with_mirrors,
 )
-from mgcore.distributed import DEVICES_HELP
+
+DEVICES_HELP = "cpu (numba, the default) or cuda / cuda:N (PyTorch on a CUDA GPU)"
 
 
 class DeviceUnavailableError(RuntimeError):
@@ -114,9 +122,9 @@ class TorchBlockKernel:
         t = self.torch
         return t.as_tensor(np.ascontiguousarray(array), device=self.device, dtype=dtype)
 
-    def _windows(self, factor: np.ndarray, start: int, count: int):
+    def _windows(self, factor: np.ndarray, start: int, count: int, k: int | None = None):
         """[count, Q·k] float64: row r holds factor rows start+r .. start+r+k−1 (the padded window of pair r)."""
-        k = self.inp.window
+        k = self.inp.window if k is None else k
         x = self._dev(factor[start:start + count + k - 1])
         return x.unfold(0, k, 1).reshape(count, -1)  # [count, Q, k] → [count, Q·k], same order on both sides
 
@@ -169,15 +177,27 @@ class TorchBlockKernel:
             "z0": (az + bx * sn - bz * cs) * inv_k + inp.mz - (cs * inp.mz - sn * inp.mx),
         }
         del tot, sc, ss, rr
-        for name, mom in (("lin", inp.linear), ("ang", inp.angular)):
-            pa = self._dev(mom[i0:i1])
-            pb = self._dev(mom[j0:j1])
-            pa0, pa1, pa2 = (pa[:, d:d + 1] for d in range(3))
-            pb0, pb1, pb2 = (pb[:, d].reshape(1, -1) for d in range(3))
-            dx = pa0 - (cs * pb0 + sn * pb2)
-            dy = pa1 - pb1
-            dz = pa2 - (cs * pb2 - sn * pb0)
-            out[name] = t.sqrt(dx * dx + dy * dy + dz * dz)
+        km = inp.vec_window
+        for q, name in enumerate(VECTOR_FIELDS):
+            va, vb = inp.va[q], inp.vb[q]  # [3, F+km−1]: x, y, z by component
+            if km == 1:  # endpoints: |a − R b| directly, as the CPU kernel
+                pa0, pa1, pa2 = (self._dev(va[d, i0:i1]).reshape(-1, 1) for d in range(3))
+                pb0, pb1, pb2 = (self._dev(vb[d, j0:j1]).reshape(1, -1) for d in range(3))
+                dx = pa0 - (cs * pb0 + sn * pb2)
+                dy = pa1 - pb1
+                dz = pa2 - (cs * pb2 - sn * pb0)
+                out[name] = t.sqrt(dx * dx + dy * dy + dz * dz)
+                continue
+            # Corresponding frames: X = Σ_t (a_x b_x + a_z b_z), Y = Σ_t (a_x b_z − a_z b_x), Z = Σ_t a_y b_y as
+            # GEMMs over unfolded windows, then |a − Rb|² summed = Σ|a|² + Σ|b|² − 2(Z + cosθ X + sinθ Y).
+            a_xz = self._windows(np.stack([va[0], va[2]], axis=1), i0, n_r, km)
+            xx = a_xz @ self._windows(np.stack([vb[0], vb[2]], axis=1), j0, n_c, km).T
+            yy = a_xz @ self._windows(np.stack([vb[2], -vb[0]], axis=1), j0, n_c, km).T
+            zz = self._windows(va[1].reshape(-1, 1), i0, n_r, km) @ self._windows(vb[1].reshape(-1, 1), j0, n_c,
+                                                                                   km).T
+            sq = (self._dev(inp.va_self[q, i0:i1]).reshape(-1, 1) + self._dev(inp.vb_self[q, j0:j1]).reshape(1, -1)
+                  - 2.0 * (zz + cs * xx + sn * yy))
+            out[name] = t.sqrt(t.clamp(sq, min=0.0) * (1.0 / km))
         valid = self._dev(inp.row_valid[i0:i1]).reshape(-1, 1) & self._dev(inp.col_valid[j0:j1]).reshape(1, -1)
         nan = t.tensor(float("nan"), dtype=t.float32, device=self.device)
         return {f: t.where(valid, out[f].to(t.float32), nan) for f in FIELDS}
@@ -220,14 +240,16 @@ class TorchBlockKernel:
 
     def block_candidates(self, rows: tuple[int, int], cols: tuple[int, int],
                          caps: dict[str, float] | None = None) -> dict[str, CandidateTable]:
-        """Candidates owned by the block rows × cols, computed with the same one-pair halo as
-        `distance.block_candidates`, so tiles merge by concatenation (`merge_candidates`). `caps` may hold "m", a
-        cap on lin/10 + ang/1.5 (see `distance._CandidateAccumulator`)."""
+        """Candidates owned by the tile rows × cols, computed with the same one-pair halo as
+        `distance.block_candidates` (`tiling.with_halo`), so tiles merge by concatenation (`merge_candidates`).
+        `caps` may hold "m", a cap on lin/10 + ang/1.5 (see `distance.CandidateAccumulator`). A symmetric database
+        (`distance.is_symmetric`) is handled as on the CPU: only pairs with j − i ≥ k − 1 are tested, and each
+        candidate above that line also yields its mirror (j − k + 1, i + k − 1) with θ → −θ and the translation
+        inverted."""
         caps = {**DEFAULT_CAPS, **(caps or {})}
         inp = self.inp
-        n = inp.n_frames
-        hr = (max(rows[0] - 1, 0), min(rows[1] + 1, n))
-        hc = (max(cols[0] - 1, 0), min(cols[1] + 1, n))
+        tile = tiling.with_halo(rows, cols, inp.n_frames)
+        hr, hc = tile.computed_rows, tile.computed_cols
         f = self.fields(hr, hc)
         t = self.torch
         rclip = self._dev(inp.clip_index[hr[0]:hr[1]])
@@ -236,60 +258,65 @@ class TorchBlockKernel:
         cframe = t.arange(hc[0], hc[1], dtype=t.int64, device=self.device)
         inner_r = (rows[0] - hr[0], rows[1] - hr[0])
         inner_c = (cols[0] - hc[0], cols[1] - hc[0])
+        k = inp.window
+        symmetric = is_symmetric(inp)
         tables = {}
         for kind_id, kind in enumerate(CANDIDATE_KINDS):
             mask = self._minima(kind_id, f, caps, rclip, cclip, rframe, cframe, inner_r, inner_c)
+            if symmetric:
+                above = (cframe[inner_c[0]:inner_c[1]].reshape(1, -1)
+                         - rframe[inner_r[0]:inner_r[1]].reshape(-1, 1)) >= k - 1
+                mask &= above
             rr, cc = t.nonzero(mask, as_tuple=True)
             rr = rr + inner_r[0]
             cc = cc + inner_c[0]
-            values = [f[name][rr, cc].double().cpu().numpy() for name in FIELDS]
-            tables[kind] = CandidateTable((rr + hr[0]).cpu().numpy().astype(np.int64),
-                                          (cc + hc[0]).cpu().numpy().astype(np.int64), *values)
+            values = {name: f[name][rr, cc].double().cpu().numpy() for name in FIELDS}
+            a = (rr + hr[0]).cpu().numpy().astype(np.int64)
+            b = (cc + hc[0]).cpu().numpy().astype(np.int64)
+            table = CandidateTable(a, b, *(values[name] for name in FIELDS))
+            tables[kind] = with_mirrors(table, inp) if symmetric else table
         return tables
 
 
 def build_from_arrays_torch(positions_m, weights, clip_ranges, window: int, linear, angular, *, device: str = "cuda",
+                            force=None, torque=None, momentum_pairing: str = DEFAULT_PAIRING,
                             max_memory_bytes: float = 2e9, caps: dict[str, float] | None = None,
                             progress: Callable[[int, int], None] | None = None, block: int | None = None,
-                            dense: bool | None = None) -> GroupDatabase:
-    """`distance.build_from_arrays` with the block kernel on a torch `device` (see `resolve_device`).
+                            ) -> GroupDatabase:
+    """`distance.build_from_arrays` with the tile kernel on a torch `device` (see `resolve_device`).
 
-    Same plan as the CPU build (`distributed.single_process_plan`): dense matrices when they fit
-    `max_memory_bytes` on the host (their candidates found by the CPU minima pass), else the same tiles in the same
-    order through the same candidate accumulator, so the candidate budget cuts where the CPU build cuts.
+    Same plan as the CPU build (`tiling.plan_tiles`): the same tiles in the same order through the same
+    `distance.CandidateAccumulator`, so the candidate budget cuts where the CPU build cuts.
     """
-    from mgcore.distributed import candidate_accumulator, single_process_plan
-
     t0 = time.perf_counter()
     caps = {**DEFAULT_CAPS, **(caps or {})}
-    inp = prepare_kernel(positions_m, weights, clip_ranges, window, linear, angular)
+    inp = prepare_kernel(positions_m, weights, clip_ranges, window, linear, angular, force=force, torque=torque,
+                         pairing=momentum_pairing)
     kernel = TorchBlockKernel(inp, device)
     n = inp.n_frames
-    dense_ok, blocks, _, tile = single_process_plan(n, inp.window, max_memory_bytes, block, dense)
-    mats = {f: np.empty((n, n), np.float32) for f in FIELDS} if dense_ok else None
-    acc = None if dense_ok else candidate_accumulator(inp, caps, max_memory_bytes, tile)
+    plan = tiling.plan_tiles(n, inp.window, max_memory_bytes, block, symmetric=is_symmetric(inp))
+    acc = CandidateAccumulator.for_plan(inp, caps, plan)
     done = 0
-    for rows, cols in blocks:  # a loop over blocks, never over pairs
-        if mats is not None:
-            for name, value in kernel.compute_block(rows, cols).items():
-                mats[name][rows[0]:rows[1], cols[0]:cols[1]] = value
-        else:
-            acc.add(kernel.block_candidates(rows, cols, acc.caps))
-        done += (rows[1] - rows[0]) * (cols[1] - cols[0])
+    for tile in plan.tiles:  # a loop over tiles, never over pairs
+        acc.add(kernel.block_candidates(tile.rows, tile.cols, acc.caps))
+        done += tile.n_pairs
         if progress is not None:
-            progress(done, n * n)
-    return finish_database(inp, n, mats, acc, caps, t0)
+            progress(plan.covered(done), n * n)
+    return finish_database(inp, acc, t0, positions_m, weights)
 
 
 def build_database_gpu(group, momentum, *, device: str = "cuda", window: int | None = None, weights: str = "uniform",
                        body=None, max_memory_bytes: float = 2e9, progress: Callable[[int, int], None] | None = None,
-                       caps: dict[str, float] | None = None, block: int | None = None) -> GroupDatabase:
+                       caps: dict[str, float] | None = None, block: int | None = None,
+                       momentum_pairing: str = DEFAULT_PAIRING) -> GroupDatabase:
     """`distance.build_database` on a torch device: same arguments and return, plus `device` and `block`."""
     k = default_window(group.fps) if window is None else int(window)
     w = point_cloud_weights(group, weights, body)
     positions = group.world_pos_m[:, group.joint_mask]
     db = build_from_arrays_torch(positions, w, group.clip_ranges, k, momentum.linear, momentum.angular, device=device,
-                                 max_memory_bytes=max_memory_bytes, caps=caps, progress=progress, block=block)
+                                 force=getattr(momentum, "grf_n", None), torque=getattr(momentum, "torque_n_m", None),
+                                 momentum_pairing=momentum_pairing, max_memory_bytes=max_memory_bytes, caps=caps,
+                                 progress=progress, block=block)
     db.weights = weights
     db.group_id = int(group.id)
     return db

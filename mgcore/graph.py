@@ -33,7 +33,14 @@ its segment edge reaches shares that edge (both stay usable by the walker).
 
 Speed: a rebuild is a threshold mask, a boolean marker over the extended frame axis (no sort), one
 scipy.sparse.csgraph SCC and a few gathers. The networkx view (`to_networkx`) and the walker's CSR out-edge table
-are built lazily.
+are built lazily. The graph knows nothing of playback: walks are `mgcore.walk.Walker(graph, ...)`.
+
+Force and torque filters (hybrid mode)
+--------------------------------------
+`build_graph(..., grf=N, torque=NM)` also drops the hybrid candidates whose ground-reaction-force distance exceeds
+`grf` (N) or whose torque distance exceeds `torque` (N·m): the candidate table's `force` and `torque` fields
+(METHOD.md §8). None (the default) applies no such filter; a database without those fields is a ValueError. Set
+filters appear in `thresholds` as "grf" and "torque".
 """
 
 from __future__ import annotations
@@ -156,11 +163,15 @@ class MotionGraph:
             self._lazy["edge_D"] = d
         return self._lazy["edge_D"]
 
-    def walker(self, seed: int | None = 0, policy: str = "uniform"):
-        """A seeded random walk over this graph (mgcore.walk.Walker)."""
-        from mgcore.walk import Walker
-
-        return Walker(self, seed=seed, policy=policy)
+    def segment_out_edge(self) -> np.ndarray:
+        """`[V]` the segment (clip-continuation) out-edge of each node, or −1 where the node has none (the last node
+        of a clip in the pruned graph: only transitions leave it)."""
+        if "seg_out" not in self._lazy:
+            out = np.full(self.n_nodes, -1, dtype=np.int64)
+            seg = np.flatnonzero(self.edge_kind == SEGMENT)
+            out[self.edge_src[seg]] = seg
+            self._lazy["seg_out"] = out
+        return self._lazy["seg_out"]
 
     # ---- networkx view ---------------------------------------------------------------------------------------
     def node_labels(self) -> list[tuple[str, int]]:
@@ -223,18 +234,24 @@ def _d_stats(d: np.ndarray) -> tuple[float | None, float | None]:
     return float(d.mean()), float(d.max())
 
 
-def check_thresholds(mode: str, pc: float, lin: float, ang: float) -> None:
-    """ValueError unless `mode` is known and every threshold is a finite number ≥ 0."""
+def check_thresholds(mode: str, pc: float, lin: float, ang: float, grf: float | None = None,
+                     torque: float | None = None) -> None:
+    """ValueError unless `mode` is known and every threshold is a finite number ≥ 0 (grf and torque: hybrid only)."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-    for name, value in (("pc", pc), ("lin", lin), ("ang", ang)):
+    for name, value in (("pc", pc), ("lin", lin), ("ang", ang), ("grf", grf), ("torque", torque)):
+        if value is None and name in ("grf", "torque"):
+            continue
         if not np.isfinite(value) or value < 0:
             raise ValueError(f"threshold {name} must be a finite number >= 0, got {value}")
+    if mode != "hybrid" and (grf is not None or torque is not None):
+        raise ValueError(f"the grf and torque thresholds apply to hybrid mode only, not {mode}")
 
 
-def select_candidates(db, mode: str, pc: float, lin: float, ang: float):
+def select_candidates(db, mode: str, pc: float, lin: float, ang: float, grf: float | None = None,
+                      torque: float | None = None):
     """The candidate table of `mode` and the indices of the candidates that pass its thresholds."""
-    check_thresholds(mode, pc, lin, ang)
+    check_thresholds(mode, pc, lin, ang, grf, torque)
     table = db.candidates["momentum" if mode == "momentum" else "pointcloud"]
     if mode == "pointcloud":
         mask = table.D <= pc
@@ -242,23 +259,37 @@ def select_candidates(db, mode: str, pc: float, lin: float, ang: float):
         mask = (table.lin <= lin) & (table.ang <= ang)
     else:
         mask = (table.D <= pc) & (table.lin <= lin) & (table.ang <= ang)
+        for name, limit in (("force", grf), ("torque", torque)):
+            if limit is None:
+                continue
+            values = getattr(table, name, None)
+            if values is None:
+                unit = "N" if name == "force" else "N·m"
+                raise ValueError(f"the distance database has no {name} distances ({unit}) to filter on: rebuild it "
+                                 "with a version of mg that computes them (mg build)")
+            mask &= np.asarray(values) <= limit
     return table, np.flatnonzero(mask)
 
 
 def build_graph(db, group, mode: str = "hybrid", pc: float = DEFAULT_PC, lin: float = DEFAULT_LIN,
-                ang: float = DEFAULT_ANG) -> MotionGraph:
+                ang: float = DEFAULT_ANG, grf: float | None = None, torque: float | None = None) -> MotionGraph:
     """Threshold the database's candidates and build the SCC-pruned motion graph of `group`.
 
     `db` is a mgcore.distance.GroupDatabase of this group (`.window`, `.candidates`). Thresholds a mode does not use
-    are ignored (and reported as None in `thresholds`). Thresholds that leave no transition or no cycle give an
-    empty graph with `.message` saying why; never an exception.
+    are ignored (and reported as None in `thresholds`). `grf` (N) and `torque` (N·m), hybrid mode only, also filter
+    on the candidates' force and torque distances (see the module docstring). Thresholds that leave no transition or
+    no cycle give an empty graph with `.message` saying why; never an exception (bad thresholds: ValueError).
     """
-    table, sel = select_candidates(db, mode, pc, lin, ang)
+    table, sel = select_candidates(db, mode, pc, lin, ang, grf, torque)
     thresholds = {
         "pc": float(pc) if mode != "momentum" else None,
         "lin": float(lin) if mode != "pointcloud" else None,
         "ang": float(ang) if mode != "pointcloud" else None,
     }
+    if grf is not None:
+        thresholds["grf"] = float(grf)
+    if torque is not None:
+        thresholds["torque"] = float(torque)
     return _assemble(group, int(db.window), mode, thresholds, table, sel)
 
 
@@ -378,6 +409,10 @@ def _describe(mode: str, thresholds: dict) -> str:
         parts.append(f"lin ≤ {thresholds['lin']:g} kg·m/s")
     if thresholds.get("ang") is not None:
         parts.append(f"ang ≤ {thresholds['ang']:g} kg·m²/s")
+    if thresholds.get("grf") is not None:
+        parts.append(f"grf ≤ {thresholds['grf']:g} N")
+    if thresholds.get("torque") is not None:
+        parts.append(f"torque ≤ {thresholds['torque']:g} N·m")
     return f"{mode}: " + ", ".join(parts)
 
 

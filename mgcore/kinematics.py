@@ -6,7 +6,9 @@
 - Rotation matrices act on column vectors (`v_world = R @ v_local`), shape `[..., 3, 3]`.
 - Composition along the hierarchy: `G_child = G_parent · [R_local | offset]`, i.e.
   `world_rot[j] = world_rot[p] @ local_rot[j]` and `world_pos[j] = world_pos[p] + world_rot[p] @ offset[j]`.
-  The root's translation is the root position channel values plus its OFFSET.
+  Position channels replace the OFFSET on their axes (Blender's reading, METHOD.md §5): the root's translation is
+  its position channels, the absolute root position (`mgcore.dataset` reads them; `root_offset="add"` for the
+  other reading). A MotionGroup's root offset is therefore 0 0 0.
 - Euler channels apply in the order they are listed: `Zrotation Xrotation Yrotation` means
   `R = Rz(a1) · Rx(a2) · Ry(a3)` — scipy's *intrinsic* (upper-case) sequence `"ZXY"`.
 - Yaw about +y by θ: `R_y(θ) = [[c, 0, s], [0, 1, 0], [−s, 0, c]]`, quaternion `(0, sin θ/2, 0, cos θ/2)`.
@@ -111,7 +113,8 @@ def forward_kinematics(
     """World joint positions and rotations for every frame.
 
     parents `[J]` (−1 for the root, `parents[j] < j`), offsets_m `[J, 3]`, local_quat `[F, J, 4]`,
-    root_pos_m `[F, 3]` (root channel values + root OFFSET). Returns `(world_pos_m [F, J, 3], world_rot [F, J, 3, 3])`.
+    root_pos_m `[F, 3]` (the absolute root position; the root's own offset is not used).
+    Returns `(world_pos_m [F, J, 3], world_rot [F, J, 3, 3])`.
     Vectorised over frames; the loop runs over joints only.
     """
     local_rot = quat_to_matrix(local_quat)

@@ -6,7 +6,9 @@ Tables (as in the report's Figures 2 and 3):
   angularMomentumDistance, world_rotation, translation_x, translation_z)`: one row per pair (A_i → B_j), timekeys in
   seconds from the clip start, distance = D (m²), world_rotation = θ (rad), translations x0, z0 (m).
 
-Rows are the candidates (the union of the pointcloud and momentum candidates) by default, or every valid pair.
+Rows are the candidates (the union of the pointcloud and momentum candidates) by default, or every valid pair
+(recomputed block by block from the database's per-frame inputs). The momentum distances follow the database's
+`momentum_pairing` (corresponding frames by default, or the report's endpoints).
 Written with stdlib sqlite3, batched inserts in one transaction, into a temp file renamed over the target.
 """
 
@@ -53,17 +55,15 @@ def candidate_pairs(db: GroupDatabase) -> dict[str, np.ndarray]:
 
 
 def _all_pairs(db: GroupDatabase, block_fields: Callable | None) -> Iterator[dict[str, np.ndarray]]:
-    """Every valid pair, ROW_BLOCK rows at a time, from the dense matrices or `block_fields(i0, i1)`."""
+    """Every valid pair, ROW_BLOCK rows at a time: from `block_fields(i0, i1)` if given, else the database's
+    dense fields (`GroupDatabase.fields`: kept matrices, or recomputed on demand from its per-frame inputs)."""
     n = db.n_frames
+    if block_fields is None and db.dense is None and db.frame_inputs is None:
+        raise ValueError("this database has neither dense fields nor per-frame inputs; exporting every pair "
+                         "needs block_fields to recompute rows")
     for i0 in range(0, n, ROW_BLOCK):
         i1 = min(i0 + ROW_BLOCK, n)
-        if db.dense is not None:
-            fields = {f: db.dense[f][i0:i1] for f in FIELDS}
-        elif block_fields is not None:
-            fields = block_fields(i0, i1)
-        else:
-            raise ValueError("this database keeps candidates only (it did not fit the memory budget); "
-                             "exporting every pair needs block_fields to recompute rows")
+        fields = block_fields(i0, i1) if block_fields is not None else db.fields((i0, i1), (0, n))
         rr, cc = np.nonzero(np.isfinite(fields["D"]))
         yield {"a": rr + i0, "b": cc, **{f: fields[f][rr, cc].astype(np.float64) for f in FIELDS}}
 

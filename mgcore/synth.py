@@ -250,7 +250,10 @@ def _step_params(gait: str, v: np.ndarray) -> dict[str, np.ndarray]:
         return dict(df=df, p_ff=0.06 * df / 0.4, p_ho=0.22 * df / 0.4, p_mid=0.13 + 0.0 * v,
                     th_hs=np.radians(8.0) + 0.0 * v, th_to=np.radians(60.0 + 3.0 * (v - 2.5)),
                     lift=0.15 + 0.08 * (v - 2.5), kick=0.12 + 0.06 * (v - 2.5), delay=0.6 + 0.0 * v)
-    df = np.clip(0.62 - 0.05 * (v - 1.4), 0.59, 0.66)
+    # Duty factor from the swing fraction of real walks (cmu-walks, games105: the ankle moves faster than 1 m/s for
+    # 36-40 % of the cycle at 0.9-1.0 m/s, 41-43 % at 1.2-1.4, 44-49 % at 1.5-1.9): 0.56 at 1.2 m/s, 0.11 less per
+    # m/s, never below 0.53 (6 % double support remains).
+    df = np.clip(0.56 - 0.11 * (v - 1.2), 0.53, 0.68)
     return dict(df=df, p_ff=0.10 + 0.0 * v, p_ho=df - 0.32, p_mid=0.245 - 0.03 * (v - 1.2),
                 th_hs=np.radians(np.clip(8.0 + 6.0 * v, 10.0, 20.0)),
                 th_to=np.radians(np.clip(45.0 + 15.0 * v, 50.0, 70.0)),
@@ -268,9 +271,11 @@ def _stance_state(steps: dict, k: np.ndarray, p: np.ndarray, act: np.ndarray):
     p_ff, p_ho, df = steps["p_ff"][k], steps["p_ho"][k], steps["df"][k]
     heel = p < p_ff
     toe = p > p_ho
-    th_heel = -steps["th_hs"][k] * (1.0 - _smoothstep(p / p_ff))
+    # The foot lands rotating (fastest at heel strike, easing into foot flat) and leaves rotating (fastest at toe-off):
+    # the swing then starts and ends at the speed real feet have there (about 1 m/s), not at rest.
+    th_heel = -steps["th_hs"][k] * (1.0 - np.clip(p / p_ff, 0.0, 1.0)) ** 2
     x = np.clip((p - p_ho) / (df - p_ho), 0.0, 1.0)
-    th_toe = steps["th_to"][k] * x * x
+    th_toe = steps["th_to"][k] * x ** 3
     theta = np.where(heel, th_heel, np.where(toe, th_toe, 0.0)) * act
     pivot = np.where(heel[:, None], HEEL_OFFSET, np.where(toe[:, None], TOE_OFFSET, 0.0))
     yaw_m = _ry(steps["yaw"][k])
@@ -509,7 +514,8 @@ def generate_clip(spec: ClipSpec, seed: int = DEFAULT_SEED, fps: float = DEFAULT
         root[:, 1] = standing_hip_height_m() - 0.008
         tilt_mean, lean = np.radians(6.0), np.radians(1.5 + 1.5 * v)
     sway = sway_amp * np.sin(two_pi * (phase - 0.02)) * A
-    surge = -0.008 * np.sin(2 * two_pi * (phase - 0.28)) * A * (not run)
+    # Fore-aft surge of the pelvis, in step with the legs' forward momentum (fastest just after the trailing toe-off).
+    surge = -0.012 * np.sin(2 * two_pi * (phase - 0.36)) * A * (not run)
     pelvis_yaw = -yaw_amp * np.cos(two_pi * phase) * A
     pelvis_roll = roll_amp * np.sin(two_pi * (phase + 0.1)) * A
     pelvis_tilt = tilt_mean + np.radians(1.5) * np.cos(2 * two_pi * (phase - 0.1)) * A
@@ -586,7 +592,9 @@ def generate_clip(spec: ClipSpec, seed: int = DEFAULT_SEED, fps: float = DEFAULT
     thorax_yaw = thorax_amp * np.cos(two_pi * phase) * A
     rel_yaw = thorax_yaw - pelvis_yaw
     rel_roll = -0.85 * pelvis_roll + np.radians(0.6) * noise_body * (spec.gait == "idle")
-    rel_pitch = lean - pelvis_tilt
+    # The lumbar spine takes up the pelvis's twice-per-stride tilt, the thorax rocking the other way, so that the upper
+    # trunk is not carried fore and aft by it.
+    rel_pitch = lean - pelvis_tilt - (pelvis_tilt - tilt_mean)
     breath = np.radians(0.8) * np.sin(two_pi * 0.25 * t) * (spec.gait == "idle")
     for jn, wgt in (("Spine", 0.25), ("Spine1", 0.35), ("Spine2", 0.40)):
         local[:, _J[jn]] = _ypr(wgt * rel_yaw, wgt * rel_roll, wgt * rel_pitch + breath * (jn == "Spine2"))

@@ -12,10 +12,29 @@ two windows.
 
 Walk
 ----
-At each node the walker picks one of the node's out-edges: `policy="uniform"` picks uniformly; `policy="weighted"`
-picks with probability ∝ exp(−D/σ), D the transition's distance (0 for playing on along the clip) and σ the mean D
-of the graph's transitions, so low-D transitions are favoured. The walk starts at a random node with identity
-world transform. It is deterministic: the same graph, seed and policy give the same frames.
+At each node the walker picks one of the node's out-edges. A minimum time between transitions comes first:
+`min_transition_s` (default 1.0 s) is turned into `min_frames = round(min_transition_s · fps)`, and a counter
+`since` counts the frames of motion played along clips since the last transition's blend ended (or since the start
+of the walk; restarts and graph swaps do not reset it). At a node:
+- if `since < min_frames` and the node has a clip-continuation (segment) out-edge, the walker takes it, drawing no
+  random number;
+- otherwise (eligible, or a node without continuation: the last node of a clip, which forces a transition) it picks
+  among all the node's out-edges as before: a single out-edge is taken without a draw; else `policy="uniform"` picks
+  uniformly (`rng.integers(deg)`); `policy="weighted"` picks with probability ∝ exp(−(D − min D)/σ) by inverse CDF
+  on `rng.random()`, D the transition's distance (0 for playing on along the clip) and σ the mean D of the graph's
+  transitions, so low-D transitions are favoured.
+After a transition edge `since = 0`; after a segment edge `since += ` its frames. `min_transition_s = 0` gives the
+walk of earlier versions exactly. The walk starts at a random node (`rng.integers(n_nodes)`) with identity world
+transform, `since = 0`. It is deterministic: the same graph, seed, policy and min_transition_s give the same frames.
+
+Control
+-------
+`set_controller(c)` hands the choice at each node to a controller (mgcore.control): the walker computes the edges
+the rule above allows (the continuation alone while `since < min_frames`, else every out-edge) and calls
+`c.choose_edge(decision, allowed)` with a `Decision` (node, world root floor position and heading at the node,
+since, min_frames, the graph); the controller returns one of `allowed` (or −1: the random choice). `place(x, z,
+heading)` puts the walk's start at a floor point and heading before the first frame. The walker stays the only thing
+that makes frames.
 
 Frames are produced in chunks: at most `CHUNK` frames along a clip, or one blend, whose slerps and forward
 kinematics run `BLEND_BLOCK` frames at a time under `next_frame()` (a small bounded cost per frame, for the viewer)
@@ -32,6 +51,14 @@ frame's step and heading: the root path has no jump (the pose itself cuts, there
 In a non-empty pruned graph a walk never meets a clip end.
 
 The transition log (`Walker.transitions`) records each transition when its first blended frame is produced.
+
+Footskate cleanup
+-----------------
+`Walker(..., cleanup=True)` (or `walker.cleanup = True` at any time) returns frames cleaned by
+mgcore.footskate.StreamCleaner: planted toes locked, legs solved by two-bone IK, the root lowered where a leg cannot
+reach. The walk runs up to `BLOCK + lookahead` frames (32, ~1.1 s at 30 fps) ahead of the frames returned; root
+floor positions (x, z) and the source clip/frame are unchanged, so controllers are not affected. next_frame() and
+take() give the same frames. Offline, on a finished walk: mgcore.footskate.clean_frames(frames, group).
 """
 
 from __future__ import annotations
@@ -52,6 +79,26 @@ def blend_weights(k: int) -> np.ndarray:
     """Kovar's α(p) = 2((p+1)/k)³ − 3((p+1)/k)² + 1 for p = 0..k−1 (the weight of A); `[k]`."""
     t = (np.arange(k, dtype=np.float64) + 1.0) / k
     return 2.0 * t**3 - 3.0 * t**2 + 1.0
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What a controller sees at a node: the node id, the world root floor position (x_m, z_m) and heading (rad, the
+    root's yaw, `root_heading`) of the frame about to play, the world transform (theta, tx, tz) the current clip is
+    played under, `since` frames since the last blend ended, the walker's `min_frames`, the graph, and `index`, the
+    walk index of the next frame."""
+
+    node: int
+    x_m: float
+    z_m: float
+    heading_rad: float
+    theta: float
+    tx: float
+    tz: float
+    since: int
+    min_frames: int
+    graph: MotionGraph
+    index: int
 
 
 @dataclass(frozen=True)
@@ -137,9 +184,18 @@ class _Chunk:
 class Walker:
     """A seeded random walk over a MotionGraph; `next_frame()` one frame at a time, `take(n)` in bulk."""
 
-    def __init__(self, graph: MotionGraph, seed: int | None = 0, policy: str = "uniform"):
+    def __init__(self, graph: MotionGraph, seed: int | None = 0, policy: str = "uniform",
+                 min_transition_s: float = 1.0, cleanup: bool = False):
         if policy not in POLICIES:
             raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
+        self._fps = float(graph.group.fps)
+        self.min_transition_s = min_transition_s
+        self._since = 0  # frames played along clips since the last blend ended
+        self._controller = None
+        self._n_out = 0  # frames returned (the raw walk, `_emitted`, runs ahead of it under cleanup)
+        self._cleanup = False
+        self._cleaner = None
+        self._stream = None
         self._graph = graph
         self._pending: MotionGraph | None = None
         self.policy = policy
@@ -167,6 +223,8 @@ class Walker:
         else:
             n = int(self._rng.integers(graph.n_nodes))
             self._clip, self._frame = int(graph.node_clip[n]), int(graph.node_frame[n])
+        if cleanup:
+            self.cleanup = True
 
     # ---- public ----------------------------------------------------------------------------------------------
     @property
@@ -176,7 +234,9 @@ class Walker:
 
     @property
     def frames_emitted(self) -> int:
-        return self._emitted
+        """Frames returned so far (with cleanup the walk itself has run up to 32 frames further: its transitions and
+        controller decisions are that far ahead)."""
+        return self._n_out
 
     @property
     def mean_transition_distance(self) -> float | None:
@@ -184,6 +244,52 @@ class Walker:
         if not self.transitions:
             return None
         return float(np.mean([t.D for t in self.transitions]))
+
+    @property
+    def min_transition_s(self) -> float:
+        """Minimum seconds played along clips between transitions (see the module docstring); settable, effective
+        at the next node."""
+        return self._min_transition_s
+
+    @min_transition_s.setter
+    def min_transition_s(self, value: float) -> None:
+        value = float(value)
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"min_transition_s must be a finite number >= 0, got {value}")
+        self._min_transition_s = value
+        self.min_frames = int(round(value * self._fps))
+
+    @property
+    def frames_since_transition(self) -> int:
+        """`since`: frames played along clips since the last blend ended (or the start)."""
+        return self._since
+
+    @property
+    def controller(self):
+        return self._controller
+
+    def set_controller(self, controller) -> None:
+        """Hand the edge choice at each node to `controller` (mgcore.control), or back to the random walk (None);
+        takes effect at the next node."""
+        self._controller = controller
+
+    def place(self, x_m: float, z_m: float, heading_rad: float, node: int | None = None) -> None:
+        """Before the first frame: start at `node` (default: the random start node) with the world transform that
+        puts the root of its frame at floor point (x_m, z_m) with root heading `heading_rad`."""
+        if self._emitted or self._chunk is not None:
+            raise ValueError("place() must come before the first frame")
+        g = self._graph
+        if node is not None:
+            if not 0 <= node < g.n_nodes:
+                raise ValueError(f"node {node} is not in the graph ({g.n_nodes} nodes)")
+            self._clip, self._frame = int(g.node_clip[node]), int(g.node_frame[node])
+        f = self._frame
+        grp = self._group
+        self._theta = float(heading_rad) - _heading(grp.local_quat[f, 0])
+        c, s = np.cos(self._theta), np.sin(self._theta)
+        x, z = grp.root_pos_m[f, 0], grp.root_pos_m[f, 2]
+        self._tx = float(x_m) - (c * x + s * z)
+        self._tz = float(z_m) - (-s * x + c * z)
 
     def swap_graph(self, new_graph: MotionGraph) -> None:
         """Continue on `new_graph` (built over the same group) from the next node of it that the walk reaches;
@@ -199,11 +305,64 @@ class Walker:
             return
         if ch is not None and self._pos < len(ch):
             self._frame = ch.start_frame + self._pos  # replay the unplayed part of the run from the new graph's view
+            self._since -= len(ch) - self._pos
         self._chunk = None
         self._graph = new_graph
         self._pending = None
 
     def next_frame(self) -> WalkFrame:
+        if self._cleanup or self._stream_pending():
+            fr = self.take(1)
+            idx = self._n_out - 1
+            return WalkFrame(fr.root_pos_m[0], fr.local_quat[0], fr.world_pos_m[0], bool(fr.blending[0]),
+                             int(fr.clip[0]), int(fr.frame[0]), idx)
+        self._n_out += 1
+        return self._raw_next_frame()
+
+    def take(self, n: int) -> WalkFrames:
+        """The next n frames in bulk (the same frames next_frame() would give)."""
+        n = int(n)
+        if not self._cleanup and not self._stream_pending():
+            self._n_out += max(n, 0)
+            return self._take_raw(n)
+        parts = []
+        st = self._stream
+        if not self._cleanup:  # switched off: the frames already made come out as they are
+            k = min(n, st.pending_raw())
+            parts.append(st.pop_raw(k))
+            rest = self._take_raw(n - k)
+            parts.append((rest.root_pos_m, rest.local_quat, rest.world_pos_m, rest.blending, rest.clip, rest.frame))
+        else:
+            need = st.needed(n)
+            if need:
+                raw = self._take_raw(need)
+                st.push(raw.root_pos_m, raw.local_quat, raw.world_pos_m, raw.blending, raw.clip, raw.frame)
+            parts.append(st.pop(n))
+        self._n_out += max(n, 0)
+        cols = list(zip(*parts, strict=True))
+        return WalkFrames(*(np.concatenate(c) for c in cols))
+
+    @property
+    def cleanup(self) -> bool:
+        """Footskate cleanup of the frames next_frame()/take() return (mgcore.footskate.StreamCleaner: blocks of
+        8 frames, computed up to 32 frames ahead); settable, effective from the next frame."""
+        return self._cleanup
+
+    @cleanup.setter
+    def cleanup(self, on: bool) -> None:
+        on = bool(on)
+        if on and not self._cleanup and not self._stream_pending():  # (re)start: the stream's history is gone
+            from mgcore.footskate import Cleaner, StreamCleaner
+
+            if self._cleaner is None:
+                self._cleaner = Cleaner(self._group)
+            self._stream = StreamCleaner(self._cleaner)
+        self._cleanup = on
+
+    def _stream_pending(self) -> bool:
+        return self._stream is not None and self._stream.pending_raw() > 0
+
+    def _raw_next_frame(self) -> WalkFrame:
         ch = self._chunk
         if ch is None or self._pos >= len(ch):
             ch = self._next_chunk()
@@ -216,8 +375,7 @@ class Walker:
         return WalkFrame(ch.root[p], ch.quat[p], ch.world[p], bool(ch.blending[p]), int(ch.clip[p]),
                          int(ch.frame[p]), idx)
 
-    def take(self, n: int) -> WalkFrames:
-        """The next n frames in bulk (the same frames next_frame() would give)."""
+    def _take_raw(self, n: int) -> WalkFrames:
         parts: list[tuple] = []
         left = int(n)
         while left > 0:
@@ -279,8 +437,20 @@ class Walker:
         return chunk
 
     def _choose_edge(self, node: int) -> int:
-        ptr, order = self._graph.out_edges()
+        g = self._graph
+        ptr, order = g.out_edges()
         edges = order[ptr[node]:ptr[node + 1]]
+        seg = int(g.segment_out_edge()[node])
+        forced = self._since < self.min_frames and seg >= 0  # too soon after the last blend: play on
+        if self._controller is not None:
+            allowed = np.array([seg], dtype=edges.dtype) if forced else edges
+            e = int(self._controller.choose_edge(self._decision(node), allowed))
+            if e >= 0:
+                if e not in allowed:
+                    raise ValueError(f"the controller chose edge {e}, which is not allowed at node {node}")
+                return e
+        if forced:
+            return seg
         if edges.shape[0] == 1:
             return int(edges[0])
         if self.policy == "uniform":
@@ -292,6 +462,16 @@ class Walker:
         return int(edges[min(int(np.searchsorted(cum, self._rng.random() * cum[-1], side="right")),
                              edges.shape[0] - 1)])
 
+    def _decision(self, node: int) -> Decision:
+        f = self._frame
+        grp = self._group
+        c, s = np.cos(self._theta), np.sin(self._theta)
+        x, z = grp.root_pos_m[f, 0], grp.root_pos_m[f, 2]
+        return Decision(node=node, x_m=float(c * x + s * z + self._tx), z_m=float(-s * x + c * z + self._tz),
+                        heading_rad=float(self._theta + _heading(grp.local_quat[f, 0])), theta=self._theta,
+                        tx=self._tx, tz=self._tz, since=self._since, min_frames=self.min_frames, graph=self._graph,
+                        index=self._emitted)
+
     def _run_chunk(self, c: int, f0: int, f1: int) -> _Chunk:
         """Frames f0..f1−1 of clip c, unchanged but for the world transform."""
         g = self._group
@@ -302,6 +482,7 @@ class Walker:
         chunk = _Chunk(root, quat, world, np.zeros(n, bool), np.full(n, c, np.int64),
                        np.arange(f0, f1, dtype=np.int64) - start, False, f0, done=n)
         self._frame = f1
+        self._since += n
         return chunk
 
     def _blend_chunk(self, t: int) -> _Chunk:
@@ -330,6 +511,7 @@ class Walker:
             frame=self._emitted, from_clip=self._names[ca], from_frame=i - sa, to_clip=self._names[cb],
             to_frame=j - sb, D=float(g.trans_D[t]), lin=float(g.trans_lin[t]), ang=float(g.trans_ang[t])))
         self._clip, self._frame = cb, j + 1
+        self._since = 0
         return chunk
 
     def _restart(self) -> None:
@@ -356,12 +538,23 @@ class Walker:
         self._clip, self._frame = c, f
 
 
-def _heading(root_quat: np.ndarray) -> float:
-    """Yaw (rad) of a root rotation: the angle about +y of its z axis (x axis if z is nearly vertical)."""
-    x, y, z, w = (float(v) for v in root_quat)
+def root_heading(root_quat: np.ndarray) -> np.ndarray:
+    """Yaw (rad) of root rotations `[..., 4]`: the angle about +y of the rotated z axis (x axis where z is nearly
+    vertical), so that yawing by θ adds θ and the z axis points along (sin h, cos h) on the floor."""
+    q = np.asarray(root_quat, dtype=np.float64)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     fx, fz = 2.0 * (x * z + y * w), 1.0 - 2.0 * (x * x + y * y)  # rotated z axis, x and z components
+    gx, gz = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * z - y * w)  # rotated x axis
+    flat = fx * fx + fz * fz < 1e-6
+    return np.where(flat, np.arctan2(gx, gz) - np.pi / 2.0, np.arctan2(fx, fz))
+
+
+def _heading(root_quat: np.ndarray) -> float:
+    """root_heading of one rotation, in plain floats (the walker calls it per frame)."""
+    x, y, z, w = (float(v) for v in root_quat)
+    fx, fz = 2.0 * (x * z + y * w), 1.0 - 2.0 * (x * x + y * y)
     if fx * fx + fz * fz < 1e-6:
-        fx, fz = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * z - y * w)  # rotated x axis
+        fx, fz = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * z - y * w)
         return float(np.arctan2(fx, fz)) - np.pi / 2.0
     return float(np.arctan2(fx, fz))
 

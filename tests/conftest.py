@@ -31,3 +31,24 @@ def cmu131_30fps(shared_bvh):
     from mgcore.dataset import load_motions
 
     return load_motions(shared_bvh / "cmu131", fps=30).groups[0]
+
+
+def _group_and_db(path, cache_dir):
+    from mgcore.cache import load_or_build
+    from mgcore.dataset import load_motions
+
+    group = load_motions(path, fps=30).groups[0]
+    dbs, _ = load_or_build([group], cache_dir=cache_dir, warn=lambda msg: None)
+    return group, dbs[0]
+
+
+@pytest.fixture(scope="session")
+def builtin_db(tmp_path_factory):
+    """(group, database) of the built-in clips (assets/clips) at 30 fps, built once per session in a temp cache."""
+    return _group_and_db(PROJECT_ROOT / "assets" / "clips", tmp_path_factory.mktemp("builtin-cache"))
+
+
+@pytest.fixture(scope="session")
+def games105_db(shared_bvh, tmp_path_factory):
+    """(group, database) of ../shared/data/bvh/games105 at 30 fps."""
+    return _group_and_db(shared_bvh / "games105", tmp_path_factory.mktemp("games105-cache"))

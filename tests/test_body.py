@@ -675,3 +675,64 @@ def test_stature_from_leg_length_matches_a_known_figure_and_real_clips(cmu131_30
     assert estimate_stature_m(build_body(build_skeleton())) == pytest.approx(1.75, abs=0.03)
     for group in (cmu131_30fps, games105_30fps):
         assert 1.6 <= estimate_stature_m(build_body(group.skeleton)) <= 1.8
+
+
+# --- Rotation log, forces and torques (METHOD.md §8) -------------------------------------------------------------
+
+
+@given(seed=st.integers(0, 2**31 - 1), scale=st.sampled_from([1e-8, 1e-3, 0.1, 1.0, 2.5, 3.14159]))
+@settings(max_examples=30, deadline=None)
+def test_rotation_log_matches_scipy(seed, scale):
+    from mgcore.body import rotation_log
+
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=(64, 3))
+    rotvec = axis / np.linalg.norm(axis, axis=1, keepdims=True) * scale * rng.uniform(0.5, 1.0, (64, 1))
+    mats = Rotation.from_rotvec(rotvec).as_matrix()
+    np.testing.assert_allclose(rotation_log(mats), Rotation.from_matrix(mats).as_rotvec(), atol=1e-12)
+    np.testing.assert_allclose(rotation_log(mats.reshape(8, 8, 3, 3)).reshape(64, 3), rotation_log(mats))
+
+
+@pytest.mark.parametrize("vy0", [0.0, 2.0])
+def test_grf_is_weight_at_rest_and_zero_in_free_fall(vy0):
+    from mgcore.body import GRAVITY_M_S2
+
+    sk = lafan_skeleton()
+    body = build_body(sk)
+    still = _rigid_group(sk, body, [0, 1, 0], 0.0, np.zeros(3), n_frames=9, seed=2)
+    mo = compute_momentum(still, body)
+    np.testing.assert_allclose(mo.grf_n, np.broadcast_to([0.0, 75.0 * 9.81, 0.0], (9, 3)), atol=1e-9)
+    np.testing.assert_allclose(mo.torque_n_m, 0.0, atol=1e-9)
+    # A body thrown up (y = vy0 t − g t²/2): no ground force at any interior frame (central differences of a
+    # parabola are exact). Spinning at a constant ω about a non-principal axis, its L turns with it: the torque is
+    # Euler's ω × L (central differences shrink it by sinc(ωΔt)).
+    fall = _rigid_group(sk, body, [0, 1, 0], 2.0, np.array([0.5, vy0, 0.0]), n_frames=12, seed=4)
+    t = np.arange(12) * fall.dt_s
+    fall.world_pos_m = fall.world_pos_m + (0.5 * GRAVITY_M_S2[None, None] * (t ** 2)[:, None, None])
+    mo = compute_momentum(fall, body)
+    np.testing.assert_allclose(mo.grf_n[2:-2], 0.0, atol=1e-6)
+    omega = np.array([0.0, 2.0, 0.0])
+    dt = fall.dt_s
+    np.testing.assert_allclose(mo.torque_n_m[2:-2], np.sin(2.0 * dt) / (2.0 * dt) * np.cross(omega, mo.angular[2:-2]),
+                               atol=1e-6)
+    assert np.abs(mo.torque_n_m[2:-2]).max() > 1.0
+    assert abs(mo.linear[-3, 1] - mo.linear[2, 1]) > 1.0  # it did fall
+
+
+def test_mg_info_vertical_grf_averages_body_weight_on_cmu_walks(shared_bvh, capsys):
+    import json
+
+    from mgcore.cli import main
+
+    walks = shared_bvh / "cmu-walks"
+    if not walks.is_dir():
+        pytest.skip(f"{walks} not found")
+    assert main(["info", str(walks), "--json"]) == 0
+    clips = json.loads(capsys.readouterr().out)["clips"]
+    assert len(clips) == 12
+    weight = 75.0 * 9.81
+    for c in clips:
+        assert c["trimmed_frames"] >= 1  # the converter's T-pose is gone (mgcore.trim)
+        assert abs(c["mean_vertical_grf_n"] - weight) <= 0.05 * weight, c["name"]
+        # METHOD.md §8: walking peaks about 1.1-1.3 body weights; fast walks here reach ~1.55.
+        assert 1.1 < c["peak_vertical_grf_body_weights"] < 1.8, c["name"]

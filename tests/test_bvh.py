@@ -33,6 +33,9 @@ BAD = {
     "no_hierarchy": (1, "expected 'HIERARCHY'"),
     "extra_frames": (36, "more frame lines"),
     "empty": (None, "HIERARCHY"),
+    "frame_time_ms": (32, "milliseconds? (8.33333 ms = 120 fps"),
+    "frame_time_huge": (32, "outside the plausible 1-1000 fps"),
+    "frame_time_tiny": (32, "'Frame Time: 0.000001' is 1e+06 fps, outside the plausible 1-1000 fps"),
 }
 
 
@@ -140,12 +143,58 @@ def test_write_is_atomic_and_leaves_no_temp_file(tmp_path):
 
 
 def test_forward_kinematics_of_parsed_tiny_file():
-    group = load_motions(TINY, fps=0, scale=0.01).groups[0]
-    # Frame 0: root at OFFSET + channels, no root rotation: the leg joint sits at root + its offset.
-    np.testing.assert_allclose(group.root_pos_m[0], [0.0, 0.9, 0.0])
-    np.testing.assert_allclose(group.world_pos_m[0, 1], [0.1, 0.45, 0.0], atol=1e-12)
+    # tiny.bvh: root OFFSET 0 90 0 with channels 0 0 0 in frame 0; Spine OFFSET 0 10 0 with position channels 0 0 0.
+    # Position channels replace the OFFSET (METHOD.md §5, Blender's reading): the root at its channels, Spine at its
+    # channels (their mean: mg keeps one offset per joint), i.e. on the root.
+    group = load_motions(TINY, fps=0, scale=0.01, trim="none").groups[0]
+    np.testing.assert_allclose(group.root_pos_m[0], [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(group.world_pos_m[0, 1], [0.1, -0.45, 0.0], atol=1e-12)
+    np.testing.assert_allclose(group.skeleton.offsets[0], 0.0)
+    np.testing.assert_allclose(group.skeleton.offsets[3], 0.0)
     pos, _ = forward_kinematics(group.skeleton.parents, group.skeleton.offsets, group.local_quat, group.root_pos_m)
     np.testing.assert_allclose(pos, group.world_pos_m)
+    # The other reading, OFFSET + channels: frame 0's root at the OFFSET, the leg joint at root + its offset.
+    added = load_motions(TINY, fps=0, scale=0.01, trim="none", root_offset="add").groups[0]
+    np.testing.assert_allclose(added.root_pos_m[0], [0.0, 0.9, 0.0])
+    np.testing.assert_allclose(added.world_pos_m[0, 1], [0.1, 0.45, 0.0], atol=1e-12)
+    np.testing.assert_allclose(added.skeleton.offsets[3], [0.0, 0.1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(added.root_pos_m[1:] - added.root_pos_m[:1], group.root_pos_m[1:], atol=1e-12)
+
+
+ROOT_OFFSET = FIXTURES / "real_world" / "root_offset.bvh"  # OFFSET 0 93.5 0 cm, absolute root channels (cm)
+
+
+def test_non_zero_root_offset_with_absolute_channels_stands_on_the_floor():
+    group = load_motions(ROOT_OFFSET, fps=0).groups[0]
+    assert group.scale_to_m[0] == 0.01
+    lowest = group.world_pos_m[..., 1].min(axis=1)  # [F] the lowest joint of each frame
+    assert np.all(np.abs(lowest) < 0.05), lowest  # feet on the floor, as Blender shows it
+    floating = load_motions(ROOT_OFFSET, fps=0, root_offset="add").groups[0]
+    np.testing.assert_allclose(floating.world_pos_m[..., 1].min(axis=1) - lowest, 0.935, atol=1e-9)
+
+
+@pytest.mark.parametrize("reading", ["replace", "add"])
+def test_export_writes_root_offset_zero_and_reads_back_identically(tmp_path, reading):
+    group = load_motions(ROOT_OFFSET, fps=0, root_offset=reading).groups[0]
+    out = tmp_path / "walk.bvh"
+    write_bvh(out, group.skeleton, group.root_pos_m, group.local_quat, group.dt_s)
+    written = read_bvh(out)
+    np.testing.assert_array_equal(written.skeleton.offsets[0], 0.0)
+    np.testing.assert_allclose(written.motion[:, :3], group.root_pos_m, atol=1e-6)  # absolute root channels
+    for again in ("replace", "add"):  # every reader agrees on mg's export
+        back = load_motions(out, fps=0, root_offset=again, scale=1.0).groups[0]
+        assert np.abs(back.world_pos_m - group.world_pos_m).max() < 1e-5
+
+
+def test_absurd_frame_time_fails_fast_in_one_line():
+    import time
+
+    for name in ("frame_time_huge", "frame_time_ms", "frame_time_tiny"):
+        t0 = time.perf_counter()
+        result = load_motions(FIXTURES / "bad" / f"{name}.bvh", fps=30)
+        assert time.perf_counter() - t0 < 2.0
+        assert result.groups == [] and len(result.errors) == 1
+        assert "\n" not in str(result.errors[0]) and ":32: " in str(result.errors[0])
 
 
 def test_reload_at_the_written_rate_keeps_every_frame(shared_bvh, tmp_path):
@@ -155,3 +204,19 @@ def test_reload_at_the_written_rate_keeps_every_frame(shared_bvh, tmp_path):
     again = load_motions(out, fps=30).groups[0]
     assert again.n_frames == group.n_frames
     assert np.abs(again.world_pos_m - group.world_pos_m).max() < 1e-5
+
+
+def test_mg_walk_export_from_a_root_offset_file_stands_on_the_floor(tmp_path, capsys, monkeypatch):
+    from mgcore.cli import main
+
+    monkeypatch.setenv("MG_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "walk.bvh"
+    assert main(["walk", str(ROOT_OFFSET), "--fps", "60", "--seconds", "2", "--out", str(out)]) == 0
+    capsys.readouterr()
+    written = read_bvh(out)
+    np.testing.assert_array_equal(written.skeleton.offsets[0], 0.0)
+    # Blender's reading (channels replace OFFSET) and the other one (OFFSET + channels) agree, feet on the floor.
+    replace = load_motions(out, fps=0).groups[0]
+    add = load_motions(out, fps=0, root_offset="add").groups[0]
+    np.testing.assert_array_equal(replace.world_pos_m, add.world_pos_m)
+    assert np.abs(replace.world_pos_m[..., 1].min(axis=1)).max() < 0.05

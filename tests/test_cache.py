@@ -1,4 +1,5 @@
-"""mgcore.cache: keyed by file bytes and parameters, atomic, corrupt/truncated entries rebuilt; `mg build`."""
+"""mgcore.cache: keyed by file bytes and parameters, atomic, corrupt/truncated entries rebuilt, small entries
+(candidates + per-frame inputs, dense fields on demand); `mg build`."""
 
 from __future__ import annotations
 
@@ -36,12 +37,12 @@ def load(path, fps=30):
 
 def same_db(a, b):
     assert a.window == b.window and a.n_frames == b.n_frames and a.mode == b.mode
-    if a.dense is not None:
-        for f in FIELDS:
-            assert np.array_equal(a.dense[f], b.dense[f], equal_nan=True)
+    assert a.momentum_pairing == b.momentum_pairing
     for kind in CANDIDATE_KINDS:
         for name, col in a.candidates[kind].arrays().items():
-            assert np.array_equal(col, b.candidates[kind].arrays()[name])
+            assert np.array_equal(col, b.candidates[kind].arrays()[name], equal_nan=True), (kind, name)
+    for name in ("positions_m", "weights", "vectors"):
+        assert np.array_equal(getattr(a.frame_inputs, name), getattr(b.frame_inputs, name), equal_nan=True)
 
 
 def test_second_run_is_cached_and_identical(clips, tmp_path):
@@ -52,7 +53,28 @@ def test_second_run_is_cached_and_identical(clips, tmp_path):
     dbs2, info2 = load_or_build(res, cache_dir=cache)
     assert info2["cached"] and info2["pairs"] == info1["pairs"] == res.groups[0].n_frames ** 2
     same_db(dbs1[0], dbs2[0])
-    assert dbs2[0].dense["D"].flags.writeable is False  # a read-only map of the verified file
+    # Dense fields of a cached database, on demand from its stored per-frame inputs, equal the fresh ones.
+    n = dbs1[0].n_frames
+    fresh, cached = dbs1[0].fields((0, 90), (0, n)), dbs2[0].fields((0, 90), (0, n))
+    for f in FIELDS:
+        assert np.array_equal(fresh[f], cached[f], equal_nan=True), f
+
+
+def test_entries_are_small_and_cheaper_to_write_than_to_build(clips, tmp_path):
+    """Candidates (int32, float32) and per-frame inputs only: a few hundred bytes per frame, not 32 per pair."""
+    import time
+
+    from mgcore.cache import save_database
+
+    res = load(clips)
+    dbs, _ = load_or_build(res, cache_dir=tmp_path / "a")
+    db = dbs[0]
+    size = sum(p.stat().st_size for p in (tmp_path / "a").glob("db-*"))
+    dense_size = 4 * 8 * db.n_pairs
+    assert size < 0.1 * dense_size, (size, dense_size)
+    t0 = time.perf_counter()
+    save_database(tmp_path / "b", "0" * 32, db)
+    assert time.perf_counter() - t0 < max(db.seconds, 0.05)
 
 
 def test_key_changes_with_parameters_and_file_bytes(clips, tmp_path):
@@ -62,7 +84,7 @@ def test_key_changes_with_parameters_and_file_bytes(clips, tmp_path):
     assert group_key(g, DatabaseParams()) == base
     for change in ({"window": 7}, {"weights": "mass"}, {"mass_kg": 80.0}, {"body_table": "female"},
                    {"momentum_method": "report"}, {"caps": {"D": 0.2, "lin": 150.0, "ang": 30.0}},
-                   {"max_memory_bytes": 1e5}):
+                   {"max_memory_bytes": 1e5}, {"momentum_pairing": "endpoints"}, {"load": {"trim": "none"}}):
         assert group_key(g, DatabaseParams(**change)) != base, change
     victim = sorted(clips.glob("*.bvh"))[0]
     text = victim.read_text().splitlines()
@@ -111,14 +133,21 @@ def test_corrupt_entries_are_detected_and_rebuilt(clips, tmp_path, damage):
     assert not list(cache.glob("*.tmp"))
 
 
-def test_candidates_only_entries_round_trip(clips, tmp_path):
+@pytest.mark.parametrize("pairing", ["corresponding", "endpoints"])
+def test_candidates_only_entries_round_trip(clips, tmp_path, pairing):
     res = load(clips)
-    params = DatabaseParams(max_memory_bytes=4e6)  # too small for dense, room for every candidate
+    params = DatabaseParams(max_memory_bytes=4e6, momentum_pairing=pairing)  # small tiles, room for every candidate
     dbs, _ = load_or_build(res, params, cache_dir=tmp_path)
     assert dbs[0].dense is None
     manifest = json.loads(next(tmp_path.glob("db-*.json")).read_text())
     assert manifest["mode"] == "candidates" and manifest["caps"] == {"D": 0.1, "lin": 150.0, "ang": 30.0}
+    assert manifest["momentum_pairing"] == pairing
     same_db(dbs[0], load_database(tmp_path, manifest["key"]))
+
+
+def test_bad_pairing_is_refused():
+    with pytest.raises(ValueError, match="momentum_pairing"):
+        DatabaseParams(momentum_pairing="middle")
 
 
 def test_cache_root_precedence(tmp_path, monkeypatch):

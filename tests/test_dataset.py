@@ -61,3 +61,64 @@ def test_child_order_differences_are_reconciled(shared_bvh):
     index = [alone.skeleton.names.index(n) for n in group.skeleton.names]
     np.testing.assert_allclose(group.world_pos_m[group.clip_slice(c)], alone.world_pos_m[:, index], atol=1e-12)
     assert np.all(group.skeleton.parents[1:] < np.arange(1, group.skeleton.n_joints))
+
+
+# --- Real motion capture as it comes (issue 12): cmu-walks, as the cgspeed converter left it ---------------------
+
+
+@pytest.fixture(scope="module")
+def cmu_walks(shared_bvh):
+    return load_motions(shared_bvh / "cmu-walks", fps=30).groups[0]
+
+
+def test_cmu_walks_speeds_heights_and_momentum(cmu_walks):
+    from mgcore.body import build_body, compute_momentum
+
+    g = cmu_walks
+    assert g.n_clips == 12 and np.all(g.trimmed_frames >= 1)
+    speed = dict(zip(g.clip_names, g.mean_root_speed_m_s()))
+    # SOURCE.md: 0.94–1.90 m/s; 07_12 is a steady 1.9 m/s brisk walk (2.91 m/s with the zero frame's 2.25 m jump).
+    assert 1.8 <= speed["07_12"] <= 2.0
+    assert all(0.9 <= v <= 2.0 for v in speed.values()), speed
+    # Mean hip height about 0.93 m (SOURCE.md); joint extent of one standing subject, the same for every take.
+    assert np.all((g.height_m > 1.3) & (g.height_m < 1.6)) and np.ptp(g.height_m) < 0.03
+    hip = np.array([g.root_pos_m[g.clip_slice(c), 1].mean() for c in range(g.n_clips)])
+    assert np.all(np.abs(hip - 0.93) < 0.05), hip
+    # A steady walk's mean |p| is M·v, per clip, within 10 % (no spike from a T-pose or a 2 m jump).
+    body = build_body(g.skeleton, mass_kg=75.0)
+    p = np.linalg.norm(compute_momentum(g, body).linear, axis=1)
+    for c in range(g.n_clips):
+        mv = 75.0 * speed[g.clip_names[c]]
+        assert abs(p[g.clip_slice(c)].mean() - mv) < 0.1 * mv, g.clip_names[c]
+
+
+def test_cmu_walks_untrimmed_show_the_artefacts(shared_bvh, cmu_walks):
+    raw = load_motions(shared_bvh / "cmu-walks" / "07_12.bvh", fps=0, trim="none").groups[0]
+    assert raw.n_frames == 264 and raw.trimmed_frames.tolist() == [0]
+    assert raw.mean_root_speed_m_s()[0] > 2.5  # the 2.25 m jump out of the zero frame
+    trimmed = load_motions(shared_bvh / "cmu-walks" / "07_12.bvh", fps=0).groups[0]
+    assert trimmed.n_frames == 262 and trimmed.native_frames.tolist() == [264]
+    np.testing.assert_allclose(trimmed.world_pos_m, raw.world_pos_m[2:])
+
+
+def test_resampling_that_would_not_fit_is_refused_before_allocating(shared_bvh):
+    import resource
+    import time
+
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"lower --fps") as info:
+        load_motions(shared_bvh / "cmu-walks", fps=1e6)
+    assert time.perf_counter() - t0 < 10.0 and "\n" not in str(info.value)
+    assert "1e+06 fps" in str(info.value) and "GiB" in str(info.value)
+    assert (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) * 1024 < 1e9  # ru_maxrss is KiB on Linux
+    with pytest.raises(ValueError, match=r"limit of 1\.0 MiB; lower --fps"):
+        load_motions(shared_bvh / "cmu-walks" / "07_01.bvh", fps=30, max_memory_bytes=2**20)
+
+
+def test_loader_options_are_checked_and_recorded(shared_bvh):
+    with pytest.raises(ValueError, match="trim must be one of auto, none"):
+        load_motions(shared_bvh / "games105", trim="yes")
+    result = load_motions(shared_bvh / "games105" / "idle.bvh", fps=30, trim="none", root_offset="add")
+    assert result.options == {"fps": 30, "scale": None, "trim": "none", "root_offset": "add", "group_by": "names"}
+    assert result.groups[0].load_options == {"trim": "none", "root_offset": "add", "group_by": "names"}

@@ -1,5 +1,6 @@
 """mgcore.distributed: the database built on a dask LocalCluster of 2 worker processes equals the single-process
-build bit for bit, survives a failing task and a dying worker, and reports bad schedulers clearly."""
+build bit for bit (the same `mgcore.tiling` plan), survives a failing task and a dying worker, and reports bad
+schedulers clearly; mgcore.distributed and mgcore.gpu do not import each other."""
 
 from __future__ import annotations
 
@@ -13,18 +14,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mgcore import distance
+from mgcore import distance, tiling
+from mgcore.cli.build import add_scale_args, build_with_args, wants_scale
 from mgcore.distributed import (
     SchedulerError,
-    add_scale_args,
     build_database_distributed,
     build_from_arrays_distributed,
-    build_with_args,
     dask_client,
     group_tasks,
     parse_scheduler,
-    single_process_plan,
-    wants_scale,
 )
 
 distributed = pytest.importorskip("distributed")
@@ -54,9 +52,15 @@ def inputs(games105_30fps):
 
 
 @pytest.fixture(scope="module")
-def reference(inputs):
+def forces(inputs):
+    _, momentum, _ = inputs
+    return {"force": momentum.grf_n, "torque": momentum.torque_n_m}
+
+
+@pytest.fixture(scope="module")
+def reference(inputs, forces):
     """The single-process candidate build with the same tiles."""
-    return distance.build_from_arrays(*inputs[2], block=BLOCK, dense=False)
+    return distance.build_from_arrays(*inputs[2], block=BLOCK, **forces)
 
 
 def assert_same_candidates(ref, got):
@@ -64,7 +68,7 @@ def assert_same_candidates(ref, got):
         a, b = ref.candidates[kind].arrays(), got.candidates[kind].arrays()
         assert len(a["a"]) > 0
         for name in a:
-            assert np.array_equal(a[name], b[name]), f"{kind}.{name} differs"
+            assert np.array_equal(a[name], b[name], equal_nan=True), f"{kind}.{name} differs"
 
 
 class FailOnce:
@@ -85,65 +89,86 @@ class FailOnce:
         raise RuntimeError(f"injected failure in tile {tile}")
 
 
-def test_candidates_bit_identical_to_single_process(client, inputs, reference):
+def test_candidates_bit_identical_to_single_process(client, inputs, forces, reference):
     progress = []
-    got = build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, dense=False,
-                                        task_pairs=2 * BLOCK * BLOCK, progress=lambda d, t: progress.append((d, t)))
-    assert_same_candidates(reference, got)
+    got = build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, task_pairs=2 * BLOCK * BLOCK,
+                                        progress=lambda d, t: progress.append((d, t)), threads=1, **forces)
+    assert_same_candidates(reference, got)  # with 1 numba thread per task: the plan, not threads, fixes the floats
     assert got.dense is None and got.window == reference.window and got.n_frames == reference.n_frames
     n = reference.n_frames
-    tasks = group_tasks(single_process_plan(n, reference.window, 2e9, BLOCK, False)[1], 2 * BLOCK * BLOCK)
-    assert len(tasks) > 4 and len(progress) == len(tasks) and progress[-1] == (n * n, n * n)
+    tasks = group_tasks(list(tiling.plan_tiles(n, reference.window, 2e9, BLOCK, symmetric=True).tiles),
+                        2 * BLOCK * BLOCK)
+    assert len(tasks) > 3 and len(progress) == len(tasks) and progress[-1] == (n * n, n * n)
     assert [d for d, _ in progress] == sorted(d for d, _ in progress)
 
 
-def test_build_database_through_scheduler_address_identical_including_dense(client, inputs):
+@pytest.mark.parametrize("pairing", ["corresponding", "endpoints"])
+def test_build_database_through_scheduler_address_identical(client, inputs, pairing):
     group, momentum, _ = inputs
-    ref = distance.build_database(group, momentum)  # small enough to be dense by default
+    ref = distance.build_database(group, momentum, momentum_pairing=pairing)
     # A second client connecting to the running cluster's address: the `--scheduler tcp://HOST:PORT` path.
-    got = build_database_distributed(group, momentum, scheduler=client.scheduler.address)
-    assert ref.mode == got.mode == "dense"
-    for name in distance.FIELDS:
-        assert np.array_equal(ref.dense[name], got.dense[name], equal_nan=True), name
+    got = build_database_distributed(group, momentum, scheduler=client.scheduler.address, momentum_pairing=pairing)
+    assert ref.mode == got.mode == "candidates" and got.momentum_pairing == pairing
     assert_same_candidates(ref, got)
     assert got.group_id == group.id and got.weights == "uniform"
 
 
-def test_failed_task_is_retried_and_result_identical(client, inputs, reference, tmp_path):
+def test_failed_task_is_retried_and_result_identical(client, inputs, forces, reference, tmp_path):
     hook = FailOnce(tmp_path / "failed")
-    got = build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, dense=False,
-                                        task_pairs=4 * BLOCK * BLOCK, before_tile=hook)
+    got = build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, task_pairs=4 * BLOCK * BLOCK,
+                                        before_tile=hook, **forces)
     assert (tmp_path / "failed").exists()  # it really failed once
     assert_same_candidates(reference, got)
 
 
 def test_without_retries_the_failure_surfaces(client, inputs, tmp_path):
     with pytest.raises(RuntimeError, match="injected failure"):
-        build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, dense=False, retries=0,
+        build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, retries=0,
                                       before_tile=FailOnce(tmp_path / "failed"))
 
 
-def test_worker_dying_mid_task_loses_nothing(client, inputs, reference, tmp_path):
+def test_worker_dying_mid_task_loses_nothing(client, inputs, forces, reference, tmp_path):
     hook = FailOnce(tmp_path / "killed", kill=True)
-    got = build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, dense=False,
-                                        task_pairs=4 * BLOCK * BLOCK, before_tile=hook)
+    got = build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, task_pairs=4 * BLOCK * BLOCK,
+                                        before_tile=hook, **forces)
     assert (tmp_path / "killed").exists()
     assert_same_candidates(reference, got)
 
 
 @settings(max_examples=40, deadline=None)
 @given(n=st.integers(1, 300), block=st.integers(1, 400), per_task=st.integers(1, 50_000),
-       dense=st.booleans())
-def test_plan_covers_every_pair_once(n, block, per_task, dense):
-    is_dense, blocks, ws, _ = single_process_plan(n, 10, 2e9, block, dense)
-    assert is_dense == dense
-    tasks = group_tasks(blocks, per_task)
-    assert [t for task in tasks for t in task] == blocks and all(tasks)
+       budget=st.sampled_from([1e5, 1e6, 2e9]))
+def test_plan_covers_every_pair_once(n, block, per_task, budget):
+    plan = tiling.plan_tiles(n, 10, budget, block)
+    tiles = list(plan.tiles)
+    tasks = group_tasks(tiles, per_task)
+    assert [t for task in tasks for t in task] == tiles and all(tasks)
     cover = np.zeros((n, n), np.int64)
-    for (i0, i1), (j0, j1) in blocks:
-        assert i1 - i0 <= ws[0] and j1 - j0 <= ws[1]
+    ws = plan.workspace_shape
+    for t in tiles:
+        (i0, i1), (j0, j1) = t.rows, t.cols
+        (h0, h1), (g0, g1) = t.computed_rows, t.computed_cols
+        assert h1 - h0 <= ws[0] and g1 - g0 <= ws[1]
+        assert h0 == max(i0 - 1, 0) and h1 == min(i1 + 1, n) and g0 == max(j0 - 1, 0) and g1 == min(j1 + 1, n)
         cover[i0:i1, j0:j1] += 1
     assert np.all(cover == 1)
+    chunks = tiling.row_chunks(ws[0], 10)
+    assert chunks[0][0] == 0 and chunks[-1][1] == ws[0]
+    assert all(a[1] == b[0] for a, b in zip(chunks, chunks[1:]))
+
+
+def test_distributed_and_gpu_do_not_import_each_other():
+    import ast
+
+    root = Path(__file__).resolve().parents[1] / "mgcore"
+    for name, other in (("distributed.py", "mgcore.gpu"), ("gpu.py", "mgcore.distributed")):
+        tree = ast.parse((root / name).read_text())
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        assert other not in imported, (name, other)
+        private = [a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module == "mgcore.distance"
+                   for a in n.names if a.name.startswith("_")]
+        assert not private, (name, private)
 
 
 def test_parse_scheduler():
@@ -164,9 +189,10 @@ def test_cli_build_with_scheduler(client, inputs):
     group, momentum, _ = inputs
     parser = argparse.ArgumentParser()
     add_scale_args(parser)
+    # A tiny budget: small tiles, and (with the endpoint pairing's 2.5k momentum minima) a candidate cut.
     got = build_with_args(parser.parse_args(["--scheduler", client.scheduler.address]), group, momentum,
-                          max_memory_bytes=1e6)  # too small for dense: candidates, 58-frame tiles
-    ref = distance.build_database(group, momentum, max_memory_bytes=1e6)
+                          max_memory_bytes=1e6, momentum_pairing="endpoints")
+    ref = distance.build_database(group, momentum, max_memory_bytes=1e6, momentum_pairing="endpoints")
     assert got.mode == ref.mode == "candidates"
     # The budget also caps the candidates (1,000 per kind here): the momentum cut must fall where it falls in the
     # single-process build, which depends on taking the tiles in the same order.
@@ -203,14 +229,26 @@ def test_workers_without_the_device_fail_before_any_work(client, inputs):
             pytest.skip("a CUDA GPU is present")
     except ImportError:
         pass
-    with pytest.raises(DeviceUnavailableError, match="a Dask worker cannot use cuda:0"):
-        build_from_arrays_distributed(*inputs[2], client=client, device="cuda")
+    import functools
+
+    from mgcore.gpu import TorchBlockKernel, resolve_device
+
+    with pytest.raises(SchedulerError, match="a Dask worker cannot run the build: device 'cuda:0'"):
+        build_from_arrays_distributed(*inputs[2], client=client,
+                                      kernel_factory=functools.partial(TorchBlockKernel, device="cuda:0"),
+                                      worker_check=functools.partial(resolve_device, "cuda:0"))
+    assert issubclass(DeviceUnavailableError, RuntimeError)
 
 
 def test_torch_kernel_on_workers_gives_the_same_candidates(client, inputs):
     pytest.importorskip("torch", reason="PyTorch is optional (the gpu extra)")
+    import functools
+
+    from mgcore.gpu import TorchBlockKernel
+
     ref = distance.build_from_arrays(*inputs[2], max_memory_bytes=1e6)  # with a budget cut
-    got = build_from_arrays_distributed(*inputs[2], client=client, device="torch-cpu", max_memory_bytes=1e6)
+    got = build_from_arrays_distributed(*inputs[2], client=client, max_memory_bytes=1e6,
+                                        kernel_factory=functools.partial(TorchBlockKernel, device="torch-cpu"))
     assert got.caps == ref.caps
     for kind in distance.CANDIDATE_KINDS:
         assert np.array_equal(ref.candidates[kind].a, got.candidates[kind].a)

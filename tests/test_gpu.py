@@ -1,5 +1,6 @@
-"""mgcore.gpu: the torch block kernel equals the numba CPU kernel within 1e-5 relative (on the CPU through
-device "torch-cpu" when torch is installed, on CUDA when a GPU is present), and devices fail with clear errors."""
+"""mgcore.gpu: the torch tile kernel equals the numba CPU kernel within 1e-5 relative, for both momentum pairings
+and with force and torque (on the CPU through device "torch-cpu" when torch is installed, on CUDA when a GPU is
+present), gives the same candidates over the same `mgcore.tiling` plan, and devices fail with clear errors."""
 
 from __future__ import annotations
 
@@ -15,7 +16,8 @@ from mgcore.gpu import DeviceUnavailableError, normalize_device, resolve_device
 
 # Per-field absolute floor of the comparison: float64 cancellation noise near zero (D is a difference of sums of
 # squares ~1 m²; θ, x0, z0 come from atan2 and ratios of such sums), far below any threshold mg uses.
-ATOL = {"D": 1e-10, "theta": 1e-7, "x0": 1e-7, "z0": 1e-7, "lin": 1e-6, "ang": 1e-6}
+# The vector distances with corresponding pairing are square roots of such cancellations near 0 (~1e-6 of |v|).
+ATOL = {"D": 1e-10, "theta": 1e-7, "x0": 1e-7, "z0": 1e-7, "lin": 1e-4, "ang": 1e-5, "force": 1e-3, "torque": 1e-4}
 RTOL = 1e-5
 
 
@@ -47,6 +49,14 @@ def arrays(games105_30fps):
             momentum.linear, momentum.angular)
 
 
+@pytest.fixture(scope="module")
+def forces(games105_30fps):
+    from mgcore.body import build_body, compute_momentum
+
+    momentum = compute_momentum(games105_30fps, build_body(games105_30fps.skeleton))
+    return {"force": momentum.grf_n, "torque": momentum.torque_n_m}
+
+
 def assert_fields_close(ref: dict, got: dict):
     for name in distance.FIELDS:
         a, b = np.asarray(ref[name], np.float64), np.asarray(got[name], np.float64)
@@ -58,37 +68,37 @@ def assert_fields_close(ref: dict, got: dict):
 
 
 @pytest.mark.parametrize("device", _devices())
+@pytest.mark.parametrize("pairing", ["corresponding", "endpoints"])
 @pytest.mark.parametrize("rows,cols", [((0, 469), (0, 469)), ((90, 230), (300, 469)), ((5, 6), (0, 40))])
-def test_block_fields_match_cpu_kernel(arrays, device, rows, cols):
+def test_block_fields_match_cpu_kernel(arrays, forces, device, pairing, rows, cols):
     _torch()
-    inp = distance.prepare_kernel(*arrays)
+    inp = distance.prepare_kernel(*arrays, pairing=pairing, **forces)
     ref = distance.compute_block(inp, rows, cols)
     got = gpu.TorchBlockKernel(inp, device).compute_block(rows, cols)
     assert_fields_close(ref, got)
 
 
 @pytest.mark.parametrize("device", _devices())
-@pytest.mark.parametrize("dense", [False, True])
-def test_build_matches_cpu_build(arrays, device, dense):
+@pytest.mark.parametrize("pairing", ["corresponding", "endpoints"])
+def test_build_matches_cpu_build(arrays, forces, device, pairing):
     _torch()
-    ref = distance.build_from_arrays(*arrays, block=128, dense=False)
-    got = gpu.build_from_arrays_torch(*arrays, device=device, block=100, dense=dense)
-    assert got.mode == ("dense" if dense else "candidates")
+    ref = distance.build_from_arrays(*arrays, block=128, momentum_pairing=pairing, **forces)
+    got = gpu.build_from_arrays_torch(*arrays, device=device, block=100, momentum_pairing=pairing, **forces)
+    assert got.mode == "candidates" and got.momentum_pairing == pairing
     for kind in distance.CANDIDATE_KINDS:
         a, b = ref.candidates[kind], got.candidates[kind]
         assert len(a) > 0
         # The float32 fields agree to the last bit almost everywhere, so the minima are the same pairs.
         assert np.array_equal(a.a, b.a) and np.array_equal(a.b, b.b), kind
         assert_fields_close({f: getattr(a, f) for f in distance.FIELDS}, {f: getattr(b, f) for f in distance.FIELDS})
-    if dense:
-        assert_fields_close(distance.build_from_arrays(*arrays, dense=True).dense, got.dense)
 
 
 @pytest.mark.parametrize("device", _devices())
 def test_candidate_budget_cuts_like_cpu(arrays, device):
     _torch()
-    ref = distance.build_from_arrays(*arrays, max_memory_bytes=1e6)  # ~1,000 candidates per kind: a cut
-    got = gpu.build_from_arrays_torch(*arrays, device=device, max_memory_bytes=1e6)
+    # A tiny budget: ~1,000 candidates per kind, fewer than the endpoint pairing's momentum minima: a cut.
+    ref = distance.build_from_arrays(*arrays, max_memory_bytes=1e6, momentum_pairing="endpoints")
+    got = gpu.build_from_arrays_torch(*arrays, device=device, max_memory_bytes=1e6, momentum_pairing="endpoints")
     assert "m" in ref.caps and got.caps == ref.caps
     for kind in distance.CANDIDATE_KINDS:
         assert np.array_equal(ref.candidates[kind].a, got.candidates[kind].a)
@@ -141,8 +151,8 @@ def test_missing_torch_is_a_clear_error(monkeypatch):
 def test_cli_device_cuda_without_gpu(games105_30fps):
     import argparse
 
+    from mgcore.cli.build import add_scale_args, build_with_args
     from mgcore.cli.common import CLIError
-    from mgcore.distributed import add_scale_args, build_with_args
 
     try:
         import torch

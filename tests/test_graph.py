@@ -24,7 +24,7 @@ def make_group(lengths):
                            clip_index=clip_index, n_frames=int(stops[-1]))
 
 
-def make_table(pairs, D=None, lin=None, ang=None):
+def make_table(pairs, D=None, lin=None, ang=None, force=None, torque=None):
     a = np.array([p[0] for p in pairs], dtype=np.int64)
     b = np.array([p[1] for p in pairs], dtype=np.int64)
     m = a.shape[0]
@@ -33,7 +33,8 @@ def make_table(pairs, D=None, lin=None, ang=None):
         return np.full(m, default, float) if v is None else np.asarray(v, float)
 
     return CandidateTable(a=a, b=b, D=col(D, 0.001), theta=np.linspace(-1, 1, m), x0=np.linspace(0, 1, m),
-                          z0=np.linspace(1, 0, m), lin=col(lin, 1.0), ang=col(ang, 0.1))
+                          z0=np.linspace(1, 0, m), lin=col(lin, 1.0), ang=col(ang, 0.1), force=col(force, 50.0),
+                          torque=col(torque, 5.0))
 
 
 def make_db(window, pc_table, mom_table=None):
@@ -257,3 +258,49 @@ def test_cli_graph_empty_thresholds_message(shared_bvh, tmp_path, capsys):
     captured = capsys.readouterr()
     assert json.loads(captured.out)["nodes"] == 0
     assert "no candidate transition" in captured.err
+
+
+def test_grf_and_torque_filters_in_hybrid_mode():
+    group = make_group([100, 100])
+    # the cycle needs both transitions; the second one has the larger force and torque distances
+    table = make_table(CYCLE_PAIRS, D=[0.002, 0.004, 0.001], force=[40.0, 120.0, 10.0], torque=[3.0, 9.0, 1.0])
+    db = make_db(10, table)
+    base = build_graph(db, group, "hybrid", 0.01, 10, 10)
+    assert base.n_transitions == 2 and "grf" not in base.thresholds
+    kept = build_graph(db, group, "hybrid", 0.01, 10, 10, grf=150.0, torque=10.0)
+    assert kept.n_transitions == 2 and kept.thresholds["grf"] == 150.0 and kept.thresholds["torque"] == 10.0
+    assert build_graph(db, group, "hybrid", 0.01, 10, 10, grf=100.0).is_empty  # breaks the cycle
+    cut = build_graph(db, group, "hybrid", 0.01, 10, 10, torque=5.0)
+    assert cut.is_empty and "torque ≤ 5 N·m" in cut.message
+    with pytest.raises(ValueError, match="hybrid mode only"):
+        build_graph(db, group, "pointcloud", 0.01, 0, 0, grf=100.0)
+    with pytest.raises(ValueError, match="grf"):
+        build_graph(db, group, "hybrid", 0.01, 10, 10, grf=-1.0)
+    old = SimpleNamespace(**{k: v for k, v in table.arrays().items() if k not in ("force", "torque")})
+    with pytest.raises(ValueError, match="no force distances"):
+        build_graph(make_db(10, old), group, "hybrid", 0.01, 10, 10, grf=100.0)
+
+
+def test_segment_out_edge_is_the_clip_continuation():
+    _, _, g = cycle_graph()
+    seg = g.segment_out_edge()
+    assert seg.shape == (g.n_nodes,)
+    for n in range(g.n_nodes):
+        out = np.flatnonzero((g.edge_src == n) & (g.edge_kind == 0))
+        assert seg[n] == (out[0] if out.shape[0] else -1)
+    # the last node of each clip has no continuation in the pruned graph
+    last = [np.flatnonzero(g.node_clip == c).max() for c in np.unique(g.node_clip)]
+    assert all(seg[n] == -1 for n in last)
+    assert "walker" not in dir(g)  # the graph knows nothing of playback
+
+
+def test_graph_module_does_not_import_the_walker():
+    import ast
+    from pathlib import Path
+
+    import mgcore.graph
+
+    tree = ast.parse(Path(mgcore.graph.__file__).read_text())
+    names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    assert "mgcore.walk" not in names

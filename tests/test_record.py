@@ -76,13 +76,16 @@ def test_the_ground_plane_is_present(sessions):
     assert grey_mask(img[SIZE[1] // 2:]).mean() > 0.5
 
 
-def test_the_ui_overlay_appears_and_is_absent_with_no_ui(sessions):
-    with_ui, without = _frame(sessions["ui"], 10), _frame(sessions["no_ui"], 10)
+@pytest.mark.parametrize("frame", [0, 10], ids=["first frame (no flash)", "frame 10"])
+def test_the_ui_overlay_appears_and_is_absent_with_no_ui(sessions, frame):
+    with_ui, without = _frame(sessions["ui"], frame), _frame(sessions["no_ui"], frame)
     # The Data panel sits in the top-left corner: dark ImGui window background over the bright sky.
     corner = (slice(3, 40), slice(3, 80))
     dark_ui = (with_ui[corner].astype(int).sum(-1) < 150).mean()
     dark_plain = (without[corner].astype(int).sum(-1) < 150).mean()
     assert dark_ui > 0.4 and dark_plain < 0.05
+    right = (slice(3, 40), slice(SIZE[0] - 80, SIZE[0] - 3))   # the Live panel, top right
+    assert (with_ui[right].astype(int).sum(-1) < 150).mean() > 0.4
 
 
 def test_a_scripted_threshold_change_changes_the_graph_stats(sessions):
@@ -194,3 +197,166 @@ def test_scripted_keys_pause_and_restart_are_recorded_with_their_effect(shared_b
     assert shown[12] == shown[11] + 1
     assert shown[16] <= 1 < shown[15], "restart: a new walk from its start"
     assert shown[20] - shown[19] == 2 and s["script"][3]["speed"] == 2.0
+
+
+def test_stick_figure_draws_lines_and_dots_instead_of_the_body(sessions, shared_bvh, tmp_path, monkeypatch):
+    monkeypatch.setenv("MG_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "stick"
+    assert main(["record", str(shared_bvh / "games105"), "--seconds", "0.2", "--seed", "3", "--no-ui", "--size",
+                 f"{SIZE[0]}x{SIZE[1]}", "--figure", "stick", "--blend-tint", "--out", str(out)]) == 0
+    params = _session(out)["parameters"]
+    assert params["figure"] == "stick" and params["blend_tint"] is True
+    assert _session(sessions["no_ui"])["parameters"]["blend_tint"] is False, "off by default"
+    body, stick = character_mask(_frame(sessions["no_ui"], 0)), character_mask(_frame(out, 0))
+    assert stick.sum() > 15, "the stick figure's coloured bones are visible"
+    assert stick.sum() < 0.5 * body.sum(), "thin lines, not the body's capsules"
+    ys, xs = np.nonzero(body)
+    ys2, xs2 = np.nonzero(stick)
+    assert abs(xs.mean() - xs2.mean()) < 10 and abs(ys.mean() - ys2.mean()) < 10, "the same pose, same place"
+
+
+# -- outputs and arguments (issue 13) --------------------------------------------------------------------------------
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert err and "\n" not in err and "Traceback" not in err, err
+    return err
+
+
+def _unwritable(tmp_path: Path) -> Path:
+    """A folder this process cannot write in: permission bits for a normal user, a read-only sysfs for root."""
+    if os.geteuid() == 0:
+        return Path("/sys/mg-test")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    return ro
+
+
+@pytest.mark.parametrize("case", ["mp4 is a folder", "out is a file", "out holds other files", "out unwritable",
+                                  "mp4 unwritable"])
+def test_bad_outputs_are_one_line_errors_before_any_work(tmp_path, capsys, case):
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "afile").write_text("mine")
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("keep")
+    ro = _unwritable(tmp_path)
+    args, message = {
+        "mp4 is a folder": (["--out", str(tmp_path / "o"), "--mp4", str(tmp_path / "adir")], "is a folder"),
+        "out is a file": (["--out", str(tmp_path / "afile")], "not a folder"),
+        "out holds other files": (["--out", str(tmp_path / "mine")], "notes.txt"),
+        "out unwritable": (["--out", str(ro / "o")], "cannot write"),
+        "mp4 unwritable": (["--out", str(tmp_path / "o"), "--mp4", str(ro / "w.mp4")], "cannot write"),
+    }[case]
+    assert main(["record", *args]) == 2   # the built-in data: refused before it is loaded
+    assert message in _one_line_error(capsys)
+    assert (tmp_path / "afile").read_text() == "mine" and (tmp_path / "mine" / "notes.txt").exists()
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--lin", "nan"], "--lin must be a finite number"),
+    (["--pc", "-1"], "--pc must be"),
+    (["--seed", "-1"], "--seed must be an integer"),
+])
+def test_bad_numbers_are_rejected_like_mg_graph(shared_bvh, tmp_path, capsys, args, message):
+    assert main(["record", str(shared_bvh / "games105"), "--out", str(tmp_path / "o"), *args]) == 2
+    ours = _one_line_error(capsys)
+    assert main(["walk" if args[0] == "--seed" else "graph", str(shared_bvh / "games105"), *args]) == 2
+    theirs = _one_line_error(capsys)
+    assert message in ours and ours.split("error: ", 1)[1] == theirs.split("error: ", 1)[1], "the same message"
+
+
+@pytest.mark.parametrize("script, message", [
+    ([{"frame": 5, "pc": 0.01}, {"frame": 10, "pc": "abc"}], "action 1 (pc): must be a finite number"),
+    ([{"frame": 1, "show": {"trail": True, "bogus": True}}], "action 0 (show): unknown overlay 'bogus'"),
+    ([{"frame": 1, "show": {"trail": "yes"}}], "action 0 (show): overlay 'trail' must be true or false"),
+    ([{"frame": 1, "key": "q"}], "action 0 (key): must be one of"),
+    ([{"frame": 1, "speed": 0}], "action 0 (speed): must be from"),
+    ([{"frame": 1, "figure": "mesh"}], "action 0 (figure): must be one of body, stick"),
+    ([{"frame": 1, "mode": "pointcloud"}, {"frame": 2, "restart": "x"}], "action 1 (restart)"),
+    ([{"frame": 2.5, "lin": 10}], "action 0: \"frame\" must be a whole number"),
+    ([{"frame": 1, "dance": 1}], "action 0: exactly one of"),
+])
+def test_scripts_are_checked_fully_before_the_first_frame(tmp_path, capsys, script, message):
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(script))
+    assert main(["record", "--seconds", "1", "--out", str(tmp_path / "o"), "--script", str(path)]) == 2
+    assert message in _one_line_error(capsys)
+    assert not (tmp_path / "o").exists(), "not a single frame was written"
+
+
+INTERRUPT = """
+import os, signal, sys, threading, time
+from pathlib import Path
+import app.record as rec
+out = Path(sys.argv[1])
+real_write = rec._FrameSink.write
+
+def write(self, index, rgb):   # Ctrl-C once 10 frames of the new recording are on their way
+    real_write(self, index, rgb)
+    if index == 10:
+        os.kill(os.getpid(), signal.SIGINT)
+
+rec._FrameSink.write = write
+from mgcore.cli import main
+sys.exit(main(["record", sys.argv[2], "--seconds", "3", "--size", "96x64", "--no-ui", "--seed", "5",
+               "--out", str(out), *sys.argv[3:]]))
+"""
+
+
+@pytest.mark.parametrize("kind", ["png", "mp4"])
+def test_ctrl_c_leaves_the_old_recording_intact(shared_bvh, tmp_path, kind, monkeypatch):
+    monkeypatch.setenv("MG_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "out"
+    extra = ["--mp4", str(out / "walk.mp4")] if kind == "mp4" else []
+    assert main(["record", str(shared_bvh / "games105"), "--seconds", "0.3", "--size", "96x64", "--no-ui",
+                 "--out", str(out), *extra]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert "session.json" in before and len(before) == (2 if kind == "mp4" else 10)
+    env = dict(os.environ, MG_CACHE_DIR=str(tmp_path / "cache"))
+    proc = subprocess.run([sys.executable, "-c", INTERRUPT, str(out), str(shared_bvh / "games105"), *extra],
+                          capture_output=True, text=True, env=env, cwd=Path(__file__).resolve().parents[1],
+                          timeout=120)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip() == "mg record: interrupted"
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before, "the old output, untouched"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache", "out"], "no temp folder or file left behind"
+
+
+def test_a_new_recording_replaces_the_old_one_as_a_whole(shared_bvh, tmp_path, monkeypatch):
+    monkeypatch.setenv("MG_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "out"
+    base = ["record", str(shared_bvh / "games105"), "--size", "96x64", "--no-ui", "--out", str(out)]
+    assert main([*base, "--seconds", "0.5"]) == 0
+    assert len(list(out.glob("frame_*.png"))) == 15
+    assert main([*base, "--seconds", "0.2"]) == 0
+    assert len(list(out.glob("frame_*.png"))) == 6, "no stale frames of the longer run"
+    assert _session(out)["frames"] == 6
+    assert main([*base, "--seconds", "0.2", "--mp4", str(out / "walk.mp4")]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["session.json", "walk.mp4"]
+    assert main([*base, "--seconds", "0.1"]) == 0, "an earlier recording's MP4 is part of it"
+    assert len(list(out.glob("frame_*.png"))) == 3 and not (out / "walk.mp4").exists()
+
+
+def test_a_scripted_goal_is_reached_and_the_trajectory_recorded(shared_bvh, tmp_path, monkeypatch):
+    monkeypatch.setenv("MG_CACHE_DIR", str(tmp_path / "cache"))
+    data = str(shared_bvh / "games105")
+    common = ["--size", "96x64", "--no-ui", "--seed", "1"]
+    assert main(["record", data, "--seconds", "0.1", "--out", str(tmp_path / "start"), *common]) == 0
+    start = np.array(_session(tmp_path / "start")["trajectory"][0])
+    goal = (start + [3.0, -3.0]).tolist()   # 4.2 m away: about 4 s of walking
+    script = tmp_path / "goal.json"
+    script.write_text(json.dumps([{"frame": 0, "goal": goal}]))
+    out = tmp_path / "goal"
+    assert main(["record", data, "--seconds", "10", "--out", str(out), "--script", str(script), *common]) == 0
+    s = _session(out)
+    traj = np.array(s["trajectory"])
+    assert traj.shape == (s["frames"], 2)
+    np.testing.assert_allclose(traj[0], start)
+    assert np.all(np.linalg.norm(np.diff(traj, axis=0), axis=1) < 0.2), "a root path, no jumps (< 6 m/s)"
+    dist = np.linalg.norm(traj - goal, axis=1)
+    assert dist[-1] <= 1.0, f"ends {dist[-1]:.2f} m from the goal"
+    assert s["control"]["mode"] == "goal" and s["control"]["goal_xz"] == goal
+    q = s["quality"]
+    assert q["frames"] == s["walk_frame"][-1] + 1 and 0 < q["foot_skate_m_s"] < 1.0
+    assert {"foot_skate_blend_m_s", "source_foot_skate_m_s", "root_dv_transition_ratio"} <= set(q)

@@ -162,3 +162,22 @@ def test_instance_buffers_grow_for_long_trails(scene):
     trail = np.stack([np.linspace(-3, 3, 2000), np.full(2000, 0.9), np.zeros(2000)], axis=1)
     img = _draw(scene, SceneFrame(POSE_M, trail_m=trail))
     assert character_mask(img).sum() > 300
+
+
+def test_stick_figure_and_body_draw_differently(scene):
+    body = _draw(scene, SceneFrame(POSE_M, figure="body"))
+    stick = _draw(scene, SceneFrame(POSE_M, figure="stick"))
+    body_px, stick_px = character_mask(body).sum(), character_mask(stick).sum()
+    assert stick_px > 30, "the stick figure's coloured lines are visible"
+    assert stick_px < 0.5 * body_px, "lines and dots cover much less than the body's capsules"
+    ys_b, xs_b = np.nonzero(character_mask(body))
+    ys_s, xs_s = np.nonzero(character_mask(stick))
+    assert abs(xs_s.mean() - xs_b.mean()) < 15 and abs(ys_s.mean() - ys_b.mean()) < 15, "the same pose, same place"
+    diff = np.abs(body.astype(int) - stick.astype(int)).sum(-1) > 30
+    assert diff.sum() > 0.5 * body_px
+
+
+def test_no_tint_without_a_blend_weight(scene):
+    plain = _draw(scene, SceneFrame(POSE_M))
+    zero = _draw(scene, SceneFrame(POSE_M, blend_weight=0.0))
+    np.testing.assert_array_equal(plain, zero)

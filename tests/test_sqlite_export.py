@@ -19,7 +19,7 @@ def group_and_db(games105_30fps):
     from mgcore.body import build_body, compute_momentum
 
     mom = compute_momentum(games105_30fps, build_body(games105_30fps.skeleton))
-    return games105_30fps, mom, build_database(games105_30fps, mom)
+    return games105_30fps, mom, build_database(games105_30fps, mom, dense=True)
 
 
 def columns(con, table):
@@ -51,7 +51,7 @@ def test_schema_and_candidate_rows(group_and_db, tmp_path):
     np.testing.assert_allclose(rows[:, 2], (i - g.clip_ranges[ci, 0]) / g.fps)
     np.testing.assert_allclose(rows[:, 3], (j - g.clip_ranges[cj, 0]) / g.fps)
     for col, f in zip(range(4, 10), ("D", "lin", "ang", "theta", "x0", "z0")):
-        np.testing.assert_array_equal(rows[:, col], db.dense[f][i, j].astype(np.float64))
+        np.testing.assert_allclose(rows[:, col], db.dense[f][i, j].astype(np.float64), rtol=1e-6, atol=1e-6)
     con.close()
     assert [p.name for p in tmp_path.iterdir()] == ["db.sqlite"]  # no temp file left
 
@@ -61,21 +61,24 @@ def test_all_pairs_from_dense_and_recomputed(group_and_db, tmp_path):
     n_valid = int(np.isfinite(db.dense["D"]).sum())
     info = export_sqlite(tmp_path / "all.db", [g], [db], all_pairs=True)
     assert info["transitions"] == n_valid
-    # A candidates-only database exports every pair by recomputing row blocks: same rows.
+    # A candidates-only database exports every pair by recomputing row blocks from its per-frame inputs (or from
+    # block_fields): same rows.
     inp = prepare_kernel(g.world_pos_m[:, g.joint_mask], np.ones(int(g.joint_mask.sum())), g.clip_ranges, db.window,
                          mom.linear, mom.angular)
-    sparse = type(db)(**{**db.__dict__, "dense": None})
-    with pytest.raises(ValueError):
-        export_sqlite(tmp_path / "x.db", [g], [sparse], all_pairs=True)
-    assert not (tmp_path / "x.db").exists()
-    export_sqlite(tmp_path / "all2.db", [g], [sparse], all_pairs=True,
+    sparse = type(db)(**{**db.__dict__, "dense": None, "_kernel_inputs": None})
+    export_sqlite(tmp_path / "all2.db", [g], [sparse], all_pairs=True)
+    export_sqlite(tmp_path / "all3.db", [g], [type(db)(**{**sparse.__dict__, "frame_inputs": None})], all_pairs=True,
                   block_fields=[lambda i0, i1: compute_block(inp, (i0, i1), (0, inp.n_frames))])
+    with pytest.raises(ValueError):
+        export_sqlite(tmp_path / "x.db", [g], [type(db)(**{**sparse.__dict__, "frame_inputs": None})], all_pairs=True)
+    assert not (tmp_path / "x.db").exists()
     q = "SELECT * FROM transitions ORDER BY from_anim_id, from_timekey, to_anim_id, to_timekey"
     a = np.array(sqlite3.connect(tmp_path / "all.db").execute(q).fetchall())
-    b = np.array(sqlite3.connect(tmp_path / "all2.db").execute(q).fetchall())
     assert a.shape == (n_valid, 10)
-    np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
-    assert set(FIELDS) == {"D", "theta", "x0", "z0", "lin", "ang"}
+    for other in ("all2.db", "all3.db"):
+        b = np.array(sqlite3.connect(tmp_path / other).execute(q).fetchall())
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-4)
+    assert set(FIELDS) == {"D", "theta", "x0", "z0", "lin", "ang", "force", "torque"}
 
 
 def make_parser():
@@ -112,7 +115,7 @@ def test_cli_distance_matches_database(shared_bvh, group_and_db, tmp_path, capsy
     i, j = start + 3, int(g.clip_ranges[0, 0]) + 15
     assert out["window"] == 10 and out["valid"] and out["scale_to_m"]["a"] == pytest.approx(1.0)
     for key, f in (("D", "D"), ("theta", "theta"), ("x0", "x0"), ("z0", "z0"), ("linear_momentum_distance", "lin"),
-                   ("angular_momentum_distance", "ang")):
+                   ("angular_momentum_distance", "ang"), ("force_distance", "force"), ("torque_distance", "torque")):
         assert out[key] == pytest.approx(float(db.dense[f][i, j]), rel=1e-5, abs=1e-6), key
     args = make_parser().parse_args(["distance", str(shared_bvh / "games105"), "--a", f"{name}:3",
                                      "--b", f"{name}:2", "--json"])

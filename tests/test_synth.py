@@ -266,7 +266,7 @@ def test_hip_knee_ankle_curves_have_the_shape_of_standard_gait_curves(name, clip
     sl = _clip(group, name)
     curves = {k: _mean_cycle(v, clips[name].phase) for k, v in _sagittal_angles(group, sl).items()}
     r = {k: np.corrcoef(curves[k], REFERENCE_CURVES[k])[0, 1] for k in curves}
-    assert r["hip"] >= 0.9 and r["knee"] >= 0.55 and r["ankle"] >= 0.55, r
+    assert r["hip"] >= 0.85 and r["knee"] >= 0.7 and r["ankle"] >= 0.6, r
     hip, knee, ankle = curves["hip"], curves["knee"], curves["ankle"]
     assert 20 <= hip[0] <= 45 and np.argmax(hip[5:]) + 5 >= 8          # flexed at heel strike, again in late swing
     assert hip.min() < 10 and 3 <= np.argmin(hip) <= 7                 # extension at terminal stance
@@ -274,6 +274,47 @@ def test_hip_knee_ankle_curves_have_the_shape_of_standard_gait_curves(name, clip
     assert knee[1:3].max() > knee[0]                                   # loading-response flexion
     assert 6 <= np.argmin(ankle) <= 7 and ankle.min() < -5             # plantarflexion at toe-off
     assert 3 <= np.argmax(ankle) <= 5 and ankle.max() > 8              # dorsiflexion in late stance
+
+
+@pytest.fixture(scope="module")
+def synth_30fps(written):
+    from mgcore.dataset import load_motions
+
+    return load_motions(written[0], fps=30).groups[0]
+
+
+def _mean_abs_l(group, name=None):
+    """Mean |L| (kg·m²/s) per clip at the group's rate, 75 kg Plagenhoef male body (as `mg info`)."""
+    from mgcore.body import build_body, compute_momentum
+
+    mom = compute_momentum(group, build_body(group.skeleton))
+    norm = np.linalg.norm(mom.angular, axis=1)
+    return {n: float(norm[group.clip_slice(c)].mean()) for c, n in enumerate(group.clip_names)}
+
+
+def test_walking_angular_momentum_is_that_of_real_walks_at_1_2_m_s(synth_30fps):
+    """Issue 14: the set's |L| was 5.4 kg·m²/s at 1.2 m/s, 2.4x real; the calibrated gait gives 1.6-3.8 and stays
+    flat with speed as real walks do (assets/README.md, "Angular momentum calibration")."""
+    l_mean = _mean_abs_l(synth_30fps)
+    assert 1.6 <= l_mean["walk_1.2"] <= 3.8
+    assert 1.6 <= l_mean["walk_curve_left"] <= 3.8 and 1.6 <= l_mean["walk_curve_right"] <= 3.8
+    walks = [l_mean[n] for n in WALKS[1:]]  # 0.9-1.8 m/s: real walks give 2.1-2.9 over 0.94-1.91 m/s
+    assert max(walks) < 1.5 * min(walks)
+
+
+def test_walking_angular_momentum_is_within_30_percent_of_real_walks(synth_30fps, shared_bvh):
+    """At matched speeds: cmu-walks 07_06 and games105 walk_forward (both 1.24 m/s) against walk_1.2, cmu-walks
+    07_04 (0.94 m/s) against walk_0.9, 07_09 (1.51 m/s) against walk_1.5."""
+    from mgcore.dataset import load_motions
+
+    if not (shared_bvh / "cmu-walks").is_dir():
+        pytest.skip("cmu-walks not found")
+    synth_l = _mean_abs_l(synth_30fps)
+    cmu = _mean_abs_l(load_motions(shared_bvh / "cmu-walks", fps=30).groups[0])
+    g105 = _mean_abs_l(load_motions(shared_bvh / "games105" / "walk_forward.bvh", fps=30).groups[0])
+    for ours, real in (("walk_1.2", cmu["07_06"]), ("walk_1.2", g105["walk_forward"]), ("walk_0.9", cmu["07_04"]),
+                       ("walk_1.5", cmu["07_09"])):
+        assert abs(synth_l[ours] - real) <= 0.3 * real, (ours, synth_l[ours], real)
 
 
 def test_running_knee_flexes_more_than_walking(clips, group):

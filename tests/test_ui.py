@@ -271,7 +271,8 @@ def test_live_average_is_the_mean_distance_of_the_transitions_taken(games105_dat
     session = WalkSession(state, games105_data, threaded=False)
     for _ in range(300):
         session.update(1 / 30)
-    records = session.walker.transitions
+    # The transitions shown so far (with footskate cleanup the walk, and its log, run up to ~0.8 s ahead).
+    records = [r for r in session.walker.transitions if r.frame <= session.frame_index]
     assert len(records) > 0 and state.n_transitions == len(records)
     assert state.avg_distance == pytest.approx(np.mean([r.D for r in records]))
     assert state.avg_history.n > 0
@@ -414,3 +415,173 @@ def test_a_database_built_in_a_child_process_lands_in_the_cache(shared_bvh, tmp_
     assert not data.cache_hit and list(tmp_path.glob("db-*.json"))
     assert any("pairs" in m for m in seen), "the child's progress reached the parent"
     assert load_data(shared_bvh / "games105", cache_dir=tmp_path).cache_hit
+
+
+# -- layout and live plot (issue 13) ---------------------------------------------------------------------------------
+@pytest.fixture
+def imgui_at(gl_ctx):
+    """draw(state, w, h, scale) -> RGB image of one UI frame on a w x h framebuffer, laid out as the recorder does
+    (a virtual display of w/scale x h/scale units)."""
+    from imgui_bundle import imgui, implot
+
+    from app.imgui_renderer import ImGuiRenderer
+
+    imgui.create_context()
+    implot.create_context()
+    io = imgui.get_io()
+    io.set_ini_filename(None)
+    io.delta_time = 1.0 / 30.0
+    renderer = ImGuiRenderer(gl_ctx)
+    fbos = {}
+
+    def draw(state: AppState, w: int, h: int, scale: float = 1.0, heatmap=None) -> np.ndarray:
+        io.display_size = (w / scale, h / scale)
+        io.display_framebuffer_scale = (scale, scale)
+        fbo = fbos.setdefault((w, h), gl_ctx.simple_framebuffer((w, h)))
+        imgui.new_frame()
+        ui.draw_ui(state, w / scale, h / scale, heatmap)
+        imgui.render()
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 1.0)
+        renderer.render(imgui.get_draw_data(), fbo)
+        return read_rgb(fbo, w, h)
+
+    yield draw
+    renderer.release()
+    for fbo in fbos.values():
+        release_fbo(gl_ctx, fbo)
+    implot.destroy_context()
+    imgui.destroy_context()
+
+
+def _long_state() -> AppState:
+    """A state whose texts are longer than a panel is wide: a deep folder, a long clip name, a load error, a graph
+    message (as long as real ones get)."""
+    state = AppState(folder="/home/someone/mocap/cmu-subject-131/converted_bvh_files_2024", clip_names=["a", "b"],
+                     n_frames=2850, current_clip="131_04_walk_and_turn_around_slowly",
+                     graph_stats={"nodes": 123456, "edges": 987654, "transitions": 555555, "density_report": 0.01,
+                                  "density_directed": 0.005, "coverage": 0.8},
+                     graph_message="no candidate transition under the thresholds: the clip plays straight through",
+                     error_message="/home/someone/mocap/broken.bvh:123: bad channel count in JOINT LeftFoot "
+                                   "(expected 3, got 7); the rest of the folder loaded")
+    for i in range(40):
+        state.avg_history.append(0.1 * i, 0.001 + 0.0001 * i)
+    return state
+
+
+def _assert_panels_fit(state: AppState, display_w: float, display_h: float) -> None:
+    from imgui_bundle import imgui
+
+    style = imgui.get_style()
+    assert {"Data", "Graph", "Live", "##status"} <= set(state.panel_rects)
+    for name, (x0, y0, x1, y1, ideal_w, ideal_h) in state.panel_rects.items():
+        if name in ("Data", "Graph", "Live", "##status"):
+            assert x0 >= 0 and y0 >= 0 and x1 <= display_w + 0.5 and y1 <= display_h + 0.5, f"{name} is off screen"
+        inner_w = (x1 - x0) - 2 * style.window_padding.x
+        assert ideal_w <= inner_w + 1.0, f"{name}: content {ideal_w:.0f} wide in {inner_w:.0f}: text is cut"
+        assert ideal_h <= (y1 - y0), f"{name}: content {ideal_h:.0f} high in {y1 - y0:.0f}: text is cut"
+    left = [state.panel_rects[n] for n in ("Data", "Graph")]
+    live = state.panel_rects["Live"]
+    assert all(r[2] < live[0] for r in left), "the left and right panels do not overlap"
+    assert left[0][3] <= left[1][1], "Data ends above Graph"
+
+
+@pytest.mark.parametrize("size", [(1280, 720), (640, 360)])
+def test_panel_text_is_wrapped_inside_the_panels(imgui_at, size):
+    from app.record import ui_scale_for_height
+
+    w, h = size
+    scale = ui_scale_for_height(h)
+    state = _long_state()
+    for _ in range(3):   # windows size themselves to the content of the previous frame
+        img = imgui_at(state, w, h, scale)
+    _assert_panels_fit(state, w / scale, h / scale)
+    assert (img.sum(-1) > 30).mean() > 0.05
+
+
+def test_text_is_legible_at_640x360(imgui_at):
+    from imgui_bundle import imgui
+
+    from app.record import ui_scale_for_height
+
+    scale = ui_scale_for_height(360)
+    state = _long_state()
+    imgui_at(state, 640, 360, scale)
+    img = imgui_at(state, 640, 360, scale)
+    assert imgui.get_font_size() * scale >= 10.0, "glyphs at least 10 px high"
+    # The text rows of the Data panel: bright glyph pixels on the dark panel, in rows at least 10 px apart.
+    x0, y0, x1, y1, *_ = (v * scale for v in state.panel_rects["Data"])
+    panel = img[int(y0) + 20:int(y1) - 4, int(x0) + 4:int(x1) - 4].astype(int).sum(-1)
+    rows = (panel > 300).any(axis=1)
+    starts = np.flatnonzero(rows[1:] & ~rows[:-1])
+    assert len(starts) >= 4 and np.diff(starts).min() >= 10
+
+
+def test_the_average_distance_plot_follows_its_data(imgui_frame):
+    state = AppState()
+    ys = 0.001 + 0.002 * np.sin(np.linspace(0, 3, 60)) ** 2
+    for i, y in enumerate(ys[:30]):
+        state.avg_history.append(0.1 * i, y)
+    imgui_frame(state)
+    imgui_frame(state)   # the first frame only sizes the panel
+    x0, x1, y0, y1 = state.avg_plot_limits
+    assert y0 <= ys[:30].min() and y1 >= ys[:30].max() and x0 <= 0.0 and x1 >= 2.9
+    for i, y in enumerate(ys[30:], start=30):   # new data beyond the old range: the axes follow in the same frame
+        state.avg_history.append(0.1 * i, y)
+        imgui_frame(state)
+        x0, x1, y0, y1 = state.avg_plot_limits
+        got = state.avg_history.view()[1]
+        assert y0 <= got.min() and y1 >= got.max() and x1 >= 0.1 * i - 1e-5
+    assert y1 - y0 < 3 * (ys.max() - ys.min()), "the axis fits the curve, not a fixed range"
+    assert ui.avg_plot_limits(np.zeros(0), np.zeros(0)) == (0.0, 1.0, 0.0, 1.0)
+    flat = ui.avg_plot_limits(np.array([1.0, 2.0]), np.array([0.002, 0.002]))
+    assert flat[2] < 0.002 < flat[3]
+
+
+def test_figure_and_blend_tint_are_ui_state():
+    state = AppState()
+    assert state.figure == "body" and not state.show_blend_tint, "defaults: the body, no tint"
+    ui.set_figure(state, "stick")
+    assert state.figure == "stick"
+    with pytest.raises(ValueError):
+        ui.set_figure(state, "mesh")
+
+
+def test_blend_tint_and_figure_reach_the_scene_frame(games105_data):
+    from app.session import WalkSession
+
+    state = AppState(pc=0.02, lin=100.0, ang=20.0)
+    session = WalkSession(state, games105_data, threaded=False)
+    seen_blend = False
+    for _ in range(300):
+        session.update(1 / 30)
+        frame = session.scene_frame()
+        seen_blend |= state.blending
+        assert frame.blend_weight == 0.0 and frame.figure == "body"
+    assert seen_blend, "the walk blends"
+    state.show_blend_tint, state.figure = True, "stick"
+    for _ in range(300):
+        session.update(1 / 30)
+        if state.blending:
+            break
+    frame = session.scene_frame()
+    assert state.blending and frame.blend_weight == 1.0 and frame.figure == "stick"
+    session.close()
+
+
+def test_walker_options_from_the_control_panel_reach_the_same_walk(games105_data):
+    from app import control_actions as ca
+    from app.session import WalkSession
+
+    state = AppState()
+    session = WalkSession(state, games105_data, threaded=False)
+    try:
+        walker = session.walker
+        assert walker.cleanup is True and walker.min_transition_s == 1.0, "on by default, 1 s"
+        ca.set_cleanup(state, False)
+        ca.set_min_transition(state, 2.5)
+        session.update(1 / 30)
+        assert session.walker is walker, "no restart: the walk goes on"
+        assert walker.cleanup is False and walker.min_transition_s == 2.5
+    finally:
+        session.close()

@@ -63,7 +63,8 @@ def screenshots(xvfb, shared_bvh, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("view")
     data = str(shared_bvh / "games105")
     shots = {}
-    for name, frames, extra in (("f5", 5, ["--no-ui"]), ("f25", 25, ["--no-ui"]), ("ui", 25, [])):
+    for name, frames, extra in (("f5", 5, ["--no-ui"]), ("f25", 25, ["--no-ui"]), ("ui", 25, []),
+                                ("stick", 25, ["--no-ui", "--figure", "stick"])):
         out = tmp / f"{name}.png"
         proc = _view(xvfb, tmp, data, "--frames", str(frames), "--screenshot", str(out), "--size", SIZE,
                      "--no-vsync", *extra)
@@ -123,8 +124,8 @@ import app.viewer as viewer
 seen = {}
 handle = viewer._handle_input
 
-def choose_other_group(state, camera):
-    handle(state, camera)
+def choose_other_group(state, camera, *rest):
+    handle(state, camera, *rest)
     seen["state"] = state
     if "first" not in seen and state.group_ids and not state.loading:
         seen["first"] = state.group_id
@@ -149,5 +150,46 @@ def test_choosing_another_skeleton_group_reloads_the_walk(xvfb, shared_bvh, tmp_
                           env=env, cwd=ROOT, timeout=120)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert out["rc"] == 0 and len(out["groups"]) == 2 and out["last"] != out["first"]
+    assert out["rc"] == 0 and len(out["groups"]) >= 2 and out["last"] != out["first"]
     assert out["clip"] in out["clips"] and not out["loading"]
+
+
+def test_the_stick_figure_replaces_the_body(screenshots):
+    body, stick = character_mask(screenshots["f25"]), character_mask(screenshots["stick"])
+    assert stick.sum() > 20, "the stick figure's bones are on screen"
+    assert stick.sum() < 0.5 * body.sum(), "lines and dots, not capsules"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--screenshot", "{tmp}"], "--screenshot {tmp}: is a folder"),
+    (["--stats", "{tmp}"], "--stats {tmp}: is a folder"),
+    (["--screenshot", "/sys/mg-test/x.png"], "cannot write"),
+    (["--pc", "-1"], "--pc must be"),
+    (["--seed", "-1"], "--seed must be an integer"),
+    (["--lin", "nan"], "--lin must be a finite number"),
+])
+def test_bad_outputs_and_numbers_are_one_line_errors(tmp_path, args, message):
+    if "/sys/" in args[-1] and os.geteuid() != 0:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o555)
+        args = [args[0], str(ro / "x.png")]
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    proc = _view(None, tmp_path, "--frames", "2", *args)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message.replace("{tmp}", str(tmp_path)) in lines[0], proc.stderr
+
+
+def test_the_viewer_script_player_applies_actions_at_their_walking_frames():
+    from app.state import AppState
+    from app.viewer import ScriptPlayer
+
+    state = AppState()
+    player = ScriptPlayer([{"frame": 2, "steer": [1, 0]}, {"time_s": 0.1, "goal": [4, 5]}, {"frame": 0, "pc": 0.02}])
+    seen = []
+    for _ in range(5):
+        player.play(state, 30.0)
+        seen.append((state.pc, state.control_mode))
+    assert seen[0] == (0.02, "random") and seen[1] == (0.02, "random")
+    assert seen[2] == (0.02, "steer") and seen[3] == (0.02, "goal"), "time_s 0.1 at 30 fps: frame 3"

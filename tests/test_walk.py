@@ -14,7 +14,7 @@ from mgcore.bvh import Skeleton
 from mgcore.distance import CandidateTable
 from mgcore.graph import build_graph, empty_graph
 from mgcore.kinematics import forward_kinematics, quat_mul, slerp, yaw_quat
-from mgcore.walk import POLICIES, blend_weights
+from mgcore.walk import POLICIES, Walker, blend_weights
 
 # ---- a synthetic, exactly periodic motion ----------------------------------------------------------------------
 # A canonical motion m(t): period P frames, drifting v m/frame along +x, so m(t + P) = m(t) shifted by v·P. Each clip
@@ -95,7 +95,8 @@ def exact_table(group, placements, d_of=lambda i, j: 0.001):
                     rows.append((i, j, d_of(i, j), *M))
     r = np.array(rows)
     return CandidateTable(a=r[:, 0].astype(np.int64), b=r[:, 1].astype(np.int64), D=r[:, 2], theta=r[:, 3],
-                          x0=r[:, 4], z0=r[:, 5], lin=np.ones(len(r)), ang=np.ones(len(r)))
+                          x0=r[:, 4], z0=r[:, 5], lin=np.ones(len(r)), ang=np.ones(len(r)), force=np.ones(len(r)),
+                          torque=np.ones(len(r)))
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +122,7 @@ def test_alignment_keeps_the_world_root_path_exact(periodic):
     g = build_graph(db, group, "pointcloud", 0.02, 0, 0)
     assert g.n_transitions > 50
     for seed in range(3):
-        w = g.walker(seed)
+        w = Walker(g, seed)
         fr = w.take(600)
         assert len(w.transitions) > 10 and {t.from_clip for t in w.transitions} == {"c0", "c1", "c2"}
         step = np.diff(fr.root_pos_m[:, [0, 2]], axis=0)
@@ -141,7 +142,7 @@ def test_alignment_keeps_the_world_root_path_exact(periodic):
 def test_same_seed_same_walk_and_next_frame_equals_take(periodic):
     group, db = periodic
     g = build_graph(db, group, "pointcloud", 0.02, 0, 0)
-    a, b, c = g.walker(11), g.walker(11), g.walker(12)
+    a, b, c = Walker(g, 11), Walker(g, 11), Walker(g, 12)
     fa = a.take(400)
     frames = [b.next_frame() for _ in range(400)]
     np.testing.assert_array_equal(fa.root_pos_m, np.array([f.root_pos_m for f in frames]))
@@ -158,10 +159,11 @@ def test_blend_formula_root_lerp_and_joint_slerp():
     k = 10
     group = periodic_group([(0, (0.0, 0.0, 0.0))], length=60)
     table = CandidateTable(a=np.array([40]), b=np.array([24]), D=np.array([0.004]), theta=np.array([0.4]),
-                           x0=np.array([0.3]), z0=np.array([-0.2]), lin=np.array([2.0]), ang=np.array([0.5]))
+                           x0=np.array([0.3]), z0=np.array([-0.2]), lin=np.array([2.0]), ang=np.array([0.5]),
+                           force=np.array([30.0]), torque=np.array([4.0]))
     g = build_graph(SimpleNamespace(window=k, candidates={"pointcloud": table}), group, "pointcloud", 1, 0, 0)
     assert g.stats()["nodes"] == 2
-    w = g.walker(0)
+    w = Walker(g, 0)
     fr = w.take(80)
     t0 = w.transitions[0]
     assert (t0.from_clip, t0.from_frame, t0.to_clip, t0.to_frame) == ("c0", 40, "c0", 24)
@@ -193,12 +195,12 @@ def test_weighted_policy_prefers_low_d(periodic):
     table = exact_table(group, PLACEMENTS, d_of=lambda i, j: 0.0001 if (i + j) % 2 else 0.02)
     db = SimpleNamespace(window=K, candidates={"pointcloud": table})
     g = build_graph(db, group, "pointcloud", 1.0, 0, 0)
-    uni, wei = g.walker(3, policy="uniform"), g.walker(3, policy="weighted")
+    uni, wei = Walker(g, 3, policy="uniform"), Walker(g, 3, policy="weighted")
     uni.take(3000)
     wei.take(3000)
     assert wei.mean_transition_distance < uni.mean_transition_distance
     with pytest.raises(ValueError, match="policy"):
-        g.walker(0, policy="greedy")
+        Walker(g, 0, policy="greedy")
 
 
 def max_step(fr):
@@ -210,13 +212,13 @@ def test_empty_graph_loops_the_clip_without_a_root_jump(periodic):
     g = build_graph(SimpleNamespace(window=K, candidates={"pointcloud": CandidateTable.empty()}), group,
                     "pointcloud", 0.0, 0, 0)
     assert g.is_empty
-    w = g.walker(0)
+    w = Walker(g, 0)
     fr = w.take(200)  # clip c0 is 60 frames: it loops three times
     assert w.transitions == [] and w.mean_transition_distance is None
     assert fr.clip.tolist() == [0] * 200 and fr.frame.tolist()[58:62] == [58, 59, 0, 1]
     step = np.linalg.norm(np.diff(fr.root_pos_m[:, [0, 2]], axis=0), axis=1)
     np.testing.assert_allclose(step, V, atol=1e-9)  # the loop re-anchors the root: a step like any other
-    assert empty_graph(group, K).walker(1).take(5).root_pos_m.shape == (5, 3)
+    assert Walker(empty_graph(group, K), 1).take(5).root_pos_m.shape == (5, 3)
 
 
 def test_swap_graph_switches_at_a_node_and_keeps_the_root_continuous(periodic):
@@ -229,7 +231,7 @@ def test_swap_graph_switches_at_a_node_and_keeps_the_root_continuous(periodic):
     g2 = build_graph(SimpleNamespace(window=K, candidates={"pointcloud": t2}), group, "pointcloud", 0.02, 0, 0)
     assert not g2.is_empty and g2.n_transitions < g1.n_transitions
     pairs2 = set(zip(g2.trans_a.tolist(), g2.trans_b.tolist(), strict=True))
-    w = g1.walker(4)
+    w = Walker(g1, 4)
     first = w.take(97)
     w.swap_graph(g2)
     second = w.take(900)
@@ -251,7 +253,7 @@ def test_swap_to_empty_and_back(periodic):
     group, db = periodic
     g1 = build_graph(db, group, "pointcloud", 0.02, 0, 0)
     empty = empty_graph(group, K)
-    w = g1.walker(2)
+    w = Walker(g1, 2)
     a = w.take(50)
     w.swap_graph(empty)
     b = w.take(150)  # no transition: the clip plays out and loops, re-anchored
@@ -275,7 +277,7 @@ def test_swap_to_a_graph_elsewhere_restarts_at_its_node_at_clip_end(periodic):
     g2 = build_graph(SimpleNamespace(window=K, candidates={"pointcloud": CandidateTable(
         **{f: v[keep] for f, v in t.arrays().items()})}), group, "pointcloud", 0.02, 0, 0)
     assert set(g2.node_clip.tolist()) == {2}
-    w = empty_graph(group, K).walker(0)
+    w = Walker(empty_graph(group, K), 0)
     a = w.take(10)
     w.swap_graph(g2)
     b = w.take(300)
@@ -301,7 +303,8 @@ def test_random_graphs_and_swaps_never_break_the_root_path(periodic, data):
         pc = data.draw(st.floats(0.0, 0.03))
         return build_graph(SimpleNamespace(window=K, candidates={"pointcloud": sub}), group, "pointcloud", pc, 0, 0)
 
-    w = random_graph().walker(data.draw(st.integers(0, 2**31)), policy=data.draw(st.sampled_from(POLICIES)))
+    w = Walker(random_graph(), data.draw(st.integers(0, 2**31)), policy=data.draw(st.sampled_from(POLICIES)),
+               min_transition_s=data.draw(st.sampled_from([0.0, 0.3, 1.0])))
     parts = []
     for _ in range(data.draw(st.integers(1, 4))):
         n = data.draw(st.integers(1, 150))
@@ -336,7 +339,7 @@ def test_real_walk_root_jumps_within_twice_the_p99_step(cmu, mode):
     same_clip = group.clip_index[1:] == group.clip_index[:-1]
     p99 = np.percentile(np.linalg.norm(np.diff(group.root_pos_m, axis=0), axis=1)[same_clip], 99)
     g = build_graph(db, group, mode, DEFAULT_PC, DEFAULT_LIN, DEFAULT_ANG)
-    w = g.walker(0)
+    w = Walker(g, 0)
     fr = w.take_seconds(60.0)
     assert len(fr) == 1800 and len(w.transitions) >= 20
     step = np.linalg.norm(np.diff(fr.root_pos_m, axis=0), axis=1)
@@ -364,10 +367,10 @@ def test_cli_walk_writes_bvh_readable_by_mg_and_pypi_bvh(shared_bvh, cmu, tmp_pa
 
     out = tmp_path / "walk.bvh"
     rc = run_cli(["walk", str(shared_bvh / "cmu131"), "--seconds", "10", "--seed", "3", "--out", str(out),
-                  "--json", "--cache", str(tmp_path / "cache")])
+                  "--json", "--no-cleanup", "--cache", str(tmp_path / "cache")])
     assert rc == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["frames"] == 300 and data["seconds"] == pytest.approx(10.0)
+    assert data["frames"] == 300 and data["seconds"] == pytest.approx(10.0) and data["cleanup"] is False
     assert {"nodes", "edges", "coverage", "mean_D"} <= set(data["graph"])
     assert data["transitions"] and set(data["transitions"][0]) == {"frame", "from", "to", "D", "lin", "ang"}
     assert data["mean_transition_distance"] == pytest.approx(np.mean([t["D"] for t in data["transitions"]]))
@@ -381,7 +384,7 @@ def test_cli_walk_writes_bvh_readable_by_mg_and_pypi_bvh(shared_bvh, cmu, tmp_pa
     # mg loads it back (native rate) as the walk the API gives for the same seed, to the file's 6 decimals
     back = load_motions(out, fps=0).groups[0]
     group, db = cmu
-    walk = build_graph(db, group).walker(seed=3).take(300)
+    walk = Walker(build_graph(db, group), seed=3).take(300)
     assert back.n_frames == 300
     np.testing.assert_allclose(back.root_pos_m, walk.root_pos_m, atol=1e-5)
     np.testing.assert_allclose(back.world_pos_m, walk.world_pos_m, atol=1e-3)
@@ -422,3 +425,145 @@ def test_cli_walk_empty_graph_plays_straight(shared_bvh, tmp_path, capsys):
     data = json.loads(captured.out)
     assert data["frames"] == 60 and data["transitions"] == [] and data["mean_transition_distance"] is None
     assert "no candidate transition" in captured.err
+
+
+# ---- minimum time between transitions, placement, controller hook, cleanup -------------------------------------
+
+def replay_rule(graph, seed, n_frames, policy, min_frames):
+    """The documented rule (module docstring of mgcore.walk), replayed edge by edge with the walker's rng stream:
+    returns [(walk frame of the blend's start, transition index)]."""
+    rng = np.random.default_rng(seed)
+    ptr, order = graph.out_edges()
+    seg = graph.segment_out_edge()
+    node = int(rng.integers(graph.n_nodes))
+    t, since, out = 0, 0, []
+    while t < n_frames:
+        edges = order[ptr[node]:ptr[node + 1]]
+        if since < min_frames and seg[node] >= 0:
+            e = int(seg[node])
+        elif edges.shape[0] == 1:
+            e = int(edges[0])
+        elif policy == "uniform":
+            e = int(edges[rng.integers(edges.shape[0])])
+        else:
+            d = graph.edge_D()[edges]
+            w = np.exp(-(d - d.min()) / max(graph.mean_D or 1.0, 1e-12))
+            cum = np.cumsum(w)
+            e = int(edges[min(int(np.searchsorted(cum, rng.random() * cum[-1], side="right")), edges.shape[0] - 1)])
+        if graph.edge_kind[e] == 1:
+            out.append((t, int(graph.edge_trans[e])))
+            since, t = 0, t + graph.window
+        else:
+            n = int(graph.node_frame[graph.edge_dst[e]] - graph.node_frame[graph.edge_src[e]])
+            since, t = since + n, t + n
+        node = int(graph.edge_dst[e])
+    return out
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+@pytest.mark.parametrize("min_s", [0.0, 0.4, 1.0])
+def test_min_transition_rule_is_the_documented_one(periodic, policy, min_s):
+    group, db = periodic
+    g = build_graph(db, group, "pointcloud", 0.02, 0, 0)
+    w = Walker(g, 7, policy=policy, min_transition_s=min_s)
+    w.take(900)
+    starts = group.clip_ranges[:, 0]
+    names = {n: c for c, n in enumerate(group.clip_names)}
+    got = [(r.frame, starts[names[r.from_clip]] + r.from_frame, starts[names[r.to_clip]] + r.to_frame)
+           for r in w.transitions]
+    ref = [(f, int(g.trans_a[t]), int(g.trans_b[t])) for f, t in replay_rule(g, 7, 900, policy, w.min_frames)]
+    assert got == ref and len(got) > 5
+    assert w.min_frames == round(min_s * 30)
+
+
+def test_min_transition_gap_and_setter(periodic):
+    group, db = periodic
+    g = build_graph(db, group, "pointcloud", 0.02, 0, 0)
+    fast, slow = Walker(g, 3, min_transition_s=0.0), Walker(g, 3, min_transition_s=1.5)
+    fast.take(1200)
+    slow.take(1200)
+    assert len(slow.transitions) < len(fast.transitions)
+    seg = g.segment_out_edge()
+    starts = group.clip_ranges[:, 0]
+    names = {n: c for c, n in enumerate(group.clip_names)}
+    for prev, cur in zip(slow.transitions, slow.transitions[1:], strict=False):
+        if cur.frame - (prev.frame + K) < slow.min_frames:  # too soon: only from a node without continuation
+            c = names[cur.from_clip]
+            assert seg[g.node_at(c, starts[c] + cur.from_frame)] < 0
+    slow.min_transition_s = 0.5
+    assert slow.min_frames == 15 and slow.min_transition_s == 0.5
+    with pytest.raises(ValueError, match="min_transition_s"):
+        slow.min_transition_s = -1
+    with pytest.raises(ValueError, match="min_transition_s"):
+        Walker(g, 0, min_transition_s=float("nan"))
+
+
+def test_place_sets_the_start_point_and_heading(periodic):
+    from mgcore.walk import root_heading
+
+    group, db = periodic
+    g = build_graph(db, group, "pointcloud", 0.02, 0, 0)
+    w = Walker(g, 0)
+    w.place(2.0, -3.0, 0.7, node=5)
+    f = w.next_frame()
+    np.testing.assert_allclose(f.root_pos_m[[0, 2]], [2.0, -3.0], atol=1e-12)
+    assert float(root_heading(f.local_quat[0])) == pytest.approx(0.7)
+    assert (f.clip, f.frame + group.clip_ranges[f.clip, 0]) == (g.node_clip[5], g.node_frame[5])
+    with pytest.raises(ValueError, match="before the first frame"):
+        w.place(0, 0, 0)
+
+
+def test_controller_hook_checks_the_edge(periodic):
+    group, db = periodic
+    g = build_graph(db, group, "pointcloud", 0.02, 0, 0)
+
+    class Bad:
+        def choose_edge(self, decision, allowed):
+            return int(g.n_edges + 5)
+
+    class Defer:
+        def choose_edge(self, decision, allowed):
+            return -1
+
+    w = Walker(g, 1)
+    w.set_controller(Bad())
+    with pytest.raises(ValueError, match="not allowed"):
+        w.take(100)
+    a, b = Walker(g, 9), Walker(g, 9)
+    b.set_controller(Defer())  # −1: the walker's own random choice, the same stream
+    np.testing.assert_array_equal(a.take(300).root_pos_m, b.take(300).root_pos_m)
+    assert b.controller is not None
+
+
+def test_cleanup_stream_equals_between_next_frame_and_take_and_keeps_the_floor_path(shared_bvh, games105_db):
+    group, db = games105_db
+    g = build_graph(db, group)
+    a, b, raw = Walker(g, 2, cleanup=True), Walker(g, 2), Walker(g, 2)
+    fa = a.take(200)
+    b.cleanup = True
+    fb = [b.next_frame() for _ in range(200)]
+    fr = raw.take(200)
+    np.testing.assert_array_equal(fa.world_pos_m, np.array([f.world_pos_m for f in fb]))
+    assert [f.index for f in fb] == list(range(200)) and a.frames_emitted == 200
+    np.testing.assert_array_equal(fa.root_pos_m[:, [0, 2]], fr.root_pos_m[:, [0, 2]])
+    assert not np.allclose(fa.world_pos_m, fr.world_pos_m)
+    # switched off: the frames already made come out uncleaned, then the raw walk goes on seamlessly
+    a.cleanup = False
+    rest = a.take(100)
+    np.testing.assert_array_equal(rest.root_pos_m[:, [0, 2]], raw.take(100).root_pos_m[:, [0, 2]])
+    a.cleanup = True
+    assert len(a.take(50)) == 50
+
+
+def test_cli_walk_cleans_the_feet_by_default(shared_bvh, tmp_path, capsys):
+    cache = ["--cache", str(tmp_path / "cache")]
+    out = {}
+    for flag in ([], ["--no-cleanup"]):
+        assert run_cli(["walk", str(shared_bvh / "games105"), "--seconds", "20", "--json", *flag, *cache]) == 0
+        out[bool(flag)] = json.loads(capsys.readouterr().out)
+    clean, raw = out[False], out[True]
+    assert clean["cleanup"] is True and raw["cleanup"] is False
+    assert clean["transitions"] == raw["transitions"]  # the same walk
+    q, q0 = clean["quality"], raw["quality"]
+    assert q["foot_skate_m_s"] < q0["foot_skate_m_s"] and q["foot_skate_blend_m_s"] < q0["foot_skate_blend_m_s"]
+    assert q["foot_skate_m_s"] <= 1.3 * q["source_foot_skate_m_s"] + 0.01

@@ -30,10 +30,14 @@ def add_db_args(p: argparse.ArgumentParser, *, memory: bool = True) -> None:
                    help="window k in frames (default: the frame count nearest 1/3 s at the working fps)")
     p.add_argument("--weights", choices=("uniform", "mass"), default="uniform",
                    help="point-cloud joint weights: uniform, or the body segment masses (default uniform)")
+    p.add_argument("--momentum-pairing", choices=("corresponding", "endpoints"), default="corresponding",
+                   help="which frames the momentum, force and torque distances compare: corresponding (default: "
+                   "RMS over the k frame pairs the blend pairs, after the window's alignment) or endpoints (the "
+                   "report's reading: first frame of the A window against the last of the B window)")
     if memory:
         p.add_argument("--max-memory", type=parse_size, default=2e9, metavar="SIZE",
-                       help="keep dense all-pairs matrices while they fit this budget, else candidates only "
-                       "(default 2GB)")
+                       help="memory budget of the build: tiles and the candidate tables stay within it "
+                       "(past it only the best candidates are kept and the caps tighten; default 2GB)")
     if "--cache" not in p._option_string_actions:
         p.add_argument("--cache", default=None, metavar="DIR",
                        help="cache folder (default: $MG_CACHE_DIR, else the user cache dir)")
@@ -42,38 +46,61 @@ def add_db_args(p: argparse.ArgumentParser, *, memory: bool = True) -> None:
 def params_from_args(args: argparse.Namespace):
     from mgcore.cache import DatabaseParams
 
-    if args.window is not None and args.window < 1:
-        raise CLIError(f"--window must be >= 1, got {args.window}")
+    if args.window is not None:
+        from mgcore.validate import check_window
+
+        args.window = check_window(args.window)
+    if getattr(args, "max_memory", None) is not None:
+        from mgcore.validate import check_budget
+
+        args.max_memory = check_budget(args.max_memory, "--max-memory")
+    load = {name: getattr(args, name) for name in ("trim", "root_offset", "group_by") if hasattr(args, name)}
     return DatabaseParams(fps=args.fps, scale=args.scale, window=args.window, weights=args.weights,
                           body_table=args.body, mass_kg=args.mass,
-                          max_memory_bytes=getattr(args, "max_memory", 2e9))
+                          max_memory_bytes=getattr(args, "max_memory", 2e9),
+                          momentum_pairing=getattr(args, "momentum_pairing", "corresponding"), load=load)
 
 
 def cached_databases(args: argparse.Namespace, *, show_progress: bool = True):
     """(load result or None, databases, info) for DIR with the command's options, through the cache."""
-    from mgcore.cache import build_folder
-    from mgcore.cli.common import data_dir, load
+    import dataclasses
+
+    from mgcore.cache import build_folder, load_or_build
+    from mgcore.cli.common import cache_warner, choose_group, data_dir, load
+    from mgcore.validate import check_window
 
     path = data_dir(args)
-    if args.fps < 0:
-        raise CLIError(f"--fps must be >= 0, got {args.fps}")
     params = params_from_args(args)
     loaded = {}
+    warn = cache_warner(args.cache)
 
     def do_load():
-        loaded["result"] = load(args)
-        return loaded["result"]
-
-    from mgcore.distributed import build_with_args, wants_scale
+        result = load(args)
+        if args.window is not None:
+            check_window(args.window, clip_frames=[int(b - a) for g in result.groups for a, b in g.clip_ranges])
+        loaded["result"] = result
+        return result
 
     builder = None
     if wants_scale(args):  # --scheduler / --device (mg build only): the Dask or GPU builder, identical results
         def builder(group, momentum, **kwargs):
             return build_with_args(args, group, momentum, **kwargs)
 
+    if getattr(args, "group", None) is not None:
+        # One group only (an unknown id is an error listing the groups; never a silent fallback to another group)
+        result = do_load()
+        result = dataclasses.replace(result, groups=[choose_group(result, args.group)])
+        with _progress(show_progress) as cb:
+            try:
+                dbs, info = load_or_build(result, params, cache_dir=args.cache, progress=cb, warn=warn,
+                                          builder=builder)
+            except ValueError as exc:
+                raise CLIError(str(exc)) from None
+        return result, dbs, info
     with _progress(show_progress) as cb:
         try:
-            dbs, info = build_folder(path, params, cache_dir=args.cache, progress=cb, load=do_load, builder=builder)
+            dbs, info = build_folder(path, params, cache_dir=args.cache, progress=cb, load=do_load, builder=builder,
+                                     warn=warn)
         except ValueError as exc:
             raise CLIError(str(exc)) from None
     return loaded.get("result"), dbs, info
@@ -113,13 +140,12 @@ class _progress:
 def register(sub) -> None:
     p = sub.add_parser("build", help="build the distance database (cached)",
                        description="For each skeleton group, compute Kovar's windowed point-cloud distance with its "
-                       "alignment (theta, x0, z0) and the linear/angular momentum distances for every ordered pair "
-                       "of frames, keep dense matrices while they fit --max-memory, and extract the transition "
-                       "candidates (local minima). Results are cached by file contents and parameters.")
+                       "alignment (theta, x0, z0) for every ordered pair of frames in one streaming pass, keep the "
+                       "transition candidates (local minima of D and of the momentum distance) with their linear/"
+                       "angular momentum, force and torque distances. Results are cached by file contents and "
+                       "parameters (candidates and per-frame inputs; dense fields are recomputed on demand).")
     add_data_args(p)
     add_db_args(p)
-    from mgcore.distributed import add_scale_args  # stdlib-only import: keeps `mg --help` fast
-
     add_scale_args(p)
     p.add_argument("--json", action="store_true",
                    help="print JSON: groups (frames, pairs, seconds), pairs, seconds, pairs_per_s, cache_path, cached")
@@ -135,9 +161,70 @@ def run(args: argparse.Namespace) -> int:
     for g in info["groups"]:
         cand = ", ".join(f"{k} {v}" for k, v in g["candidates"].items())
         took = "cached" if g["cached"] else f"{g['seconds']:.2f} s"
-        print(f"group {g['id']}: {g['frames']} frames, {g['pairs']:,} pairs, window {g['window']}, {g['mode']}, "
+        mode = "" if g["mode"] == "candidates" else f"{g['mode']}, "
+        print(f"group {g['id']}: {g['frames']} frames, {g['pairs']:,} pairs, window {g['window']}, {mode}"
               f"candidates: {cand}, {took}")
     rate = f", {info['pairs_per_s']:,.0f} pairs/s" if info["pairs_per_s"] else ""
     print(f"total {info['pairs']:,} pairs in {info['seconds']:.2f} s{rate}; cache {info['cache_path']}"
           + (" (nothing recomputed)" if info["cached"] else ""))
     return 0
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Scale-out options: --scheduler (Dask, mgcore.distributed) and --device (torch, mgcore.gpu)
+
+DEFAULT_CONNECT_TIMEOUT_S = 10.0  # mgcore.distributed.DEFAULT_CONNECT_TIMEOUT_S (not imported: keeps --help fast)
+
+
+def add_scale_args(parser: argparse.ArgumentParser) -> None:
+    """--scheduler, --scheduler-timeout and --device for `mg build`."""
+    parser.add_argument("--scheduler", default=None, metavar="ADDR",
+                        help="build on Dask: tcp://HOST:PORT of a running `dask scheduler`, or local:N for a "
+                        "LocalCluster of N worker processes (default: this process). Results are identical.")
+    parser.add_argument("--scheduler-timeout", type=float, default=DEFAULT_CONNECT_TIMEOUT_S, metavar="S",
+                        help=f"seconds to wait for the scheduler to answer (default {DEFAULT_CONNECT_TIMEOUT_S:g})")
+    parser.add_argument("--device", default="cpu", metavar="DEV",
+                        help="tile kernel device: cpu (numba, the default) or cuda / cuda:N (PyTorch on a CUDA "
+                        "GPU); same candidates, fields within 1e-5 relative")
+
+
+def wants_scale(args: argparse.Namespace) -> bool:
+    """True when `mg build` must use a scale-out builder (a scheduler or a non-CPU device was asked for)."""
+    return getattr(args, "scheduler", None) is not None or str(getattr(args, "device", "cpu")).lower() != "cpu"
+
+
+def build_with_args(args: argparse.Namespace, group, momentum, **build_kwargs):
+    """The database as `mg build` asked for it via `add_scale_args` options; `build_kwargs` are those of
+    `distance.build_database`. The GPU kernel reaches Dask workers as a `kernel_factory`, so mgcore.distributed and
+    mgcore.gpu never import each other. Errors become CLIError."""
+    import functools
+
+    from mgcore.distance import build_database
+    from mgcore.distributed import SchedulerError, build_database_distributed, parse_scheduler
+    from mgcore.gpu import (
+        DeviceUnavailableError,
+        TorchBlockKernel,
+        build_database_gpu,
+        normalize_device,
+        resolve_device,
+    )
+
+    scheduler = getattr(args, "scheduler", None)
+    try:
+        asked = getattr(args, "device", "cpu")
+        device = normalize_device(asked)
+        if scheduler is None:
+            if device == "cpu":
+                return build_database(group, momentum, **build_kwargs)
+            resolve_device(asked)  # the error names the device as the user wrote it
+            return build_database_gpu(group, momentum, device=device, **build_kwargs)
+        parse_scheduler(scheduler)  # a bad address fails before anything starts
+        options = {}
+        if device != "cpu":
+            options = {"kernel_factory": functools.partial(TorchBlockKernel, device=device),
+                       "worker_check": functools.partial(resolve_device, device)}
+        return build_database_distributed(group, momentum, scheduler=scheduler,
+                                          timeout_s=getattr(args, "scheduler_timeout", DEFAULT_CONNECT_TIMEOUT_S),
+                                          **options, **build_kwargs)
+    except (SchedulerError, DeviceUnavailableError, ValueError) as exc:
+        raise CLIError(str(exc)) from None

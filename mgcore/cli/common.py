@@ -7,12 +7,16 @@ import json
 import sys
 from pathlib import Path
 
-# The built-in synthetic data set (`mg synth` writes it; see assets/README.md).
-DEFAULT_DATA_DIR = Path(__file__).resolve().parents[2] / "assets" / "clips"
+from mgcore import validate
+from mgcore.resources import default_data_dir
+
+# The built-in synthetic data set (`mg synth` writes it; see assets/README.md), shipped in the wheel as mg_data.
+DEFAULT_DATA_DIR = default_data_dir()
 
 
-class CLIError(Exception):
-    """A user-facing error: printed as one line, exit status 2, never a traceback."""
+# A user-facing error: printed as one line, exit status 2, never a traceback. The same class as the validation
+# layer's, so a check in mgcore.validate and a command's own `raise CLIError(...)` are one kind of error.
+CLIError = validate.ValidationError
 
 
 def add_data_args(parser: argparse.ArgumentParser, *, optional_dir: bool = True) -> None:
@@ -32,9 +36,25 @@ def add_data_args(parser: argparse.ArgumentParser, *, optional_dir: bool = True)
     parser.add_argument("--body", choices=("male", "female", "average"), default="male", nargs="?", const="male",
                         help="Plagenhoef 1983 segment table (default male)")
     parser.add_argument("--mass", type=float, default=75.0, help="total body mass in kg (default 75)")
+    parser.add_argument("--trim", choices=("auto", "none"), default="auto",
+                        help="auto (default): drop converter artefacts at the clip ends (a T-pose or all-zero frame "
+                        "followed by a jump) and repair isolated root teleports; none: keep every frame")
+    parser.add_argument("--root-offset", choices=("replace", "add"), default="replace",
+                        help="how position channels combine with OFFSET: replace (default; as Blender, PyMO and "
+                        "MotionBuilder read them: the root channels are the absolute position) or add (OFFSET + "
+                        "channels)")
+    parser.add_argument("--group-by", choices=("names", "skeleton"), default="names",
+                        help="names (default): one group per joint names and tree, other subjects' bone lengths "
+                        "retargeted onto the group skeleton; skeleton: one group per bone-length set")
+    if "--force" not in parser._option_string_actions:
+        parser.add_argument("--force", action="store_true",
+                            help="accept a --scale that makes an implausible person, and overwrite outputs of "
+                            "another kind")
 
 
 def data_dir(args: argparse.Namespace) -> Path:
+    """DIR (or the built-in data set), after checking the loading options (every data command comes here first)."""
+    check_data_args(args)
     path = Path(args.dir) if args.dir else DEFAULT_DATA_DIR
     if not path.exists():
         if args.dir is None:
@@ -43,35 +63,99 @@ def data_dir(args: argparse.Namespace) -> Path:
     return path
 
 
-def load(args: argparse.Namespace, *, quiet: bool = False):
-    """Load DIR with the shared options. Bad files are reported one line each on stderr; none loadable is an error."""
+def load(args: argparse.Namespace, *, quiet: bool = False, allow_empty: bool = False):
+    """Load DIR with the shared options. Bad files and loader warnings (trimmed clips, mixed proportions) are
+    reported one line each on stderr (`quiet`: the caller reports them). None loadable is an error, after every bad
+    file's reason, unless `allow_empty` (the caller reports the empty result, e.g. `mg info --json`)."""
     from mgcore.bvh import BVHError
     from mgcore.dataset import load_motions
 
     path = data_dir(args)
-    if args.fps < 0:
-        raise CLIError(f"--fps must be >= 0, got {args.fps}")
-    if args.scale is not None and not args.scale > 0:
-        raise CLIError(f"--scale must be > 0, got {args.scale}")
     try:
-        result = load_motions(path, fps=args.fps, scale=args.scale)
+        result = load_motions(path, fps=args.fps, scale=args.scale, trim=getattr(args, "trim", "auto"),
+                              root_offset=getattr(args, "root_offset", "replace"),
+                              group_by=getattr(args, "group_by", "names"))
     except (BVHError, ValueError) as exc:
         raise CLIError(str(exc)) from None
     if not quiet:
         for err in result.errors:
             print(f"skipped {err}", file=sys.stderr)
+        for warning in result.warnings:
+            print(f"warning: {warning}", file=sys.stderr)
     if not result.groups:
-        bad = f" ({len(result.errors)} bad files)" if result.errors else ""
+        if allow_empty:
+            return result
+        if quiet:  # the reasons were not printed above: the user must see why nothing loaded
+            for err in result.errors:
+                print(f"skipped {err}", file=sys.stderr)
+        bad = f" ({len(result.errors)} bad files, reasons above)" if result.errors else ""
         raise CLIError(f"{path}: no loadable BVH clip{bad}")
+    validate.check_scale(result, args.scale, force=getattr(args, "force", False))
+    if getattr(args, "group", None) is not None:
+        validate.check_group(result, args.group)  # every command: an unknown id is an error listing the groups
     return result
 
 
+def check_data_args(args: argparse.Namespace) -> None:
+    """The loading options (--fps, --scale, --mass, --group, --window when present), checked before any work."""
+    args.fps = validate.check_fps(args.fps)
+    args.scale = validate.check_scale_value(args.scale)
+    if getattr(args, "mass", None) is not None:
+        args.mass = validate.check_mass(args.mass)
+    if getattr(args, "group", None) is not None:
+        args.group = validate.check_int(args.group, "--group", lo=0)
+    if getattr(args, "window", None) is not None:
+        args.window = validate.check_window(args.window)
+    if getattr(args, "seed", None) is not None:
+        args.seed = validate.check_seed(args.seed)
+    if getattr(args, "seconds", None) is not None:
+        args.seconds = validate.check_seconds(args.seconds)
+    # Graph thresholds given as numbers (mg graph/walk/view/record; mg sweep's are grid specs, checked there)
+    thresholds = {k: getattr(args, k) for k in ("pc", "lin", "ang", "grf", "torque")
+                  if isinstance(getattr(args, k, None), (int, float))}
+    if thresholds and isinstance(getattr(args, "mode", None), str):
+        validate.check_thresholds(args.mode, **thresholds)
+
+
 def choose_group(result, group_id: int | None):
-    """The requested group, or the one with the most frames."""
+    """The requested group, or the one with the most frames; an unknown id lists the groups there are."""
+    return validate.check_group(result, group_id)
+
+
+def cache_warner(cache_dir=None):
+    """The `warn` callback for the cache functions. An unusable cache folder (cannot be created or written) is
+    said once, here, and its read/write failures afterwards are silent: the work goes on in memory."""
+    import os
+
+    from mgcore.cache import cache_root
+
+    root = cache_root(cache_dir)
+    problem = None
     try:
-        return result.select_group(group_id)
-    except ValueError as exc:
-        raise CLIError(str(exc)) from None
+        root.mkdir(parents=True, exist_ok=True)
+        if not os.access(root, os.W_OK | os.X_OK):
+            problem = "permission denied"
+    except OSError as exc:
+        problem = exc.strerror or str(exc)
+    if problem:
+        print(f"mg cache: cannot use the cache folder {root} ({problem}); working without the cache "
+              "(--cache DIR or $MG_CACHE_DIR chooses another)", file=sys.stderr)
+        return lambda msg: None
+    return WarnOnce()
+
+
+class WarnOnce:
+    """A `warn(msg)` callback printing each kind of message once (its text before the first ': '): an unwritable
+    cache folder fails once per group and once for the folder manifest, and says so once."""
+
+    def __init__(self, prefix: str = "mg cache"):
+        self.prefix, self.seen = prefix, set()
+
+    def __call__(self, msg: str) -> None:
+        kind = msg.split(": ", 1)[0]
+        if kind not in self.seen:
+            self.seen.add(kind)
+            print(f"{self.prefix}: {msg}", file=sys.stderr)
 
 
 def print_json(obj) -> None:

@@ -12,8 +12,9 @@ def register(sub) -> None:
     p = sub.add_parser("distance", help="one pair's point-cloud and momentum distances (for checking numbers)",
                        description="Compute, directly from the two windows, D (weighted mean squared distance after "
                        "the optimal rotation about y and xz translation, m^2), theta (rad), x0, z0 (m) and the "
-                       "linear/angular momentum distances of the transition A_i -> B_j. FRAME is a frame index "
-                       "within the clip at the working fps; CLIP is a clip name, file stem or index.")
+                       "linear/angular momentum, force and torque distances of the transition A_i -> B_j. FRAME "
+                       "is a frame index within the clip at the working fps; CLIP is a clip name, file stem or "
+                       "index.")
     add_data_args(p)
     add_db_args(p, memory=False)
     p.add_argument("--a", required=True, metavar="CLIP:FRAME", help="the A frame i (window i..i+k-1)")
@@ -78,20 +79,23 @@ def run(args: argparse.Namespace) -> int:
         weights = point_cloud_weights(g, args.weights, body)
     except ValueError as exc:
         raise CLIError(str(exc)) from None
-    res = pair_distance(g.world_pos_m[:, g.joint_mask], weights, g.clip_ranges, k, mom.linear, mom.angular, i, j)
+    pairing = getattr(args, "momentum_pairing", "corresponding")
+    res = pair_distance(g.world_pos_m[:, g.joint_mask], weights, g.clip_ranges, k, mom.linear, mom.angular, i, j,
+                        force=mom.grf_n, torque=mom.torque_n_m, pairing=pairing)
     out = {
         "a": {"clip": g.clip_names[ca], "frame": fa, "group_frame": i},
         "b": {"clip": g.clip_names[cb], "frame": fb, "group_frame": j},
-        "group": g.id, "fps": g.fps, "window": k, "weights": args.weights,
+        "group": g.id, "fps": g.fps, "window": k, "weights": args.weights, "momentum_pairing": pairing,
         "scale_to_m": {"a": float(g.scale_to_m[ca]), "b": float(g.scale_to_m[cb])},
         "valid": res is not None,
     }
     if res is None:
         out["reason"] = (f"the A window {fa}..{fa + k - 1} or the B window {fb - k + 1}..{fb} runs past its clip "
                          f"(window {k} frames)")
-        res = dict.fromkeys(("D", "theta", "x0", "z0", "lin", "ang"))
+        res = dict.fromkeys(("D", "theta", "x0", "z0", "lin", "ang", "force", "torque"))
     out.update({"D": res["D"], "theta": res["theta"], "x0": res["x0"], "z0": res["z0"],
-                "linear_momentum_distance": res["lin"], "angular_momentum_distance": res["ang"]})
+                "linear_momentum_distance": res["lin"], "angular_momentum_distance": res["ang"],
+                "force_distance": res["force"], "torque_distance": res["torque"]})
     if args.json:
         print_json(out)
         return 0
@@ -101,5 +105,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"{out['a']['clip']}:{fa} -> {out['b']['clip']}:{fb} (window {k}, {g.fps:g} fps, {args.weights} weights)")
     print(f"  D = {out['D']:.6g} m^2, theta = {out['theta']:.6g} rad, x0 = {out['x0']:.6g} m, z0 = {out['z0']:.6g} m")
     print(f"  linear momentum distance = {out['linear_momentum_distance']:.6g} kg m/s, "
-          f"angular = {out['angular_momentum_distance']:.6g} kg m^2/s")
+          f"angular = {out['angular_momentum_distance']:.6g} kg m^2/s ({pairing} frames)")
+    print(f"  force distance = {out['force_distance']:.6g} N, torque distance = {out['torque_distance']:.6g} N m")
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from mgcore.cli.build import add_db_args, cached_databases
 from mgcore.cli.common import CLIError, add_data_args, load, print_json
@@ -24,15 +25,19 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mgcore.sqlite_export import export_sqlite
+    from mgcore.validate import check_output_file, sniff_kind
 
+    # `mg export-sqlite clip.bvh`: argparse gives the only positional to OUT.db. A BVH is data, never the output.
+    out = Path(args.out)
+    if args.dir is None and (out.suffix.lower() == ".bvh" or out.is_dir() or sniff_kind(out) == "bvh"):
+        raise CLIError(f"{out} is data, not the output: give the data and the database, "
+                       f"e.g. mg export-sqlite {out} out.db")
+    check_output_file(args.out, "sqlite", force=args.force, option="OUT.db")
     result, dbs, _ = cached_databases(args, show_progress=not args.json)
     if result is None:  # the databases came from the cache; the clips' names and ranges still need the files
         result = load(args, quiet=True)
-    block_fields = None
-    if args.all and any(db.dense is None for db in dbs):
-        block_fields = [_recompute_rows(args, g, db) for g, db in zip(result.groups, dbs)]
     try:
-        info = export_sqlite(args.out, result.groups, dbs, all_pairs=args.all, block_fields=block_fields)
+        info = export_sqlite(args.out, result.groups, dbs, all_pairs=args.all)
     except (OSError, ValueError) as exc:
         raise CLIError(f"{args.out}: {exc}") from None
     if args.json:
@@ -42,14 +47,3 @@ def run(args: argparse.Namespace) -> int:
               + (" (every pair)" if args.all else " (candidates)"))
     return 0
 
-
-def _recompute_rows(args, group, db):
-    """Rows i0..i1 of a candidates-only database, recomputed block by block (bounded memory)."""
-    from mgcore.body import build_body, compute_momentum
-    from mgcore.distance import compute_block, point_cloud_weights, prepare_kernel
-
-    body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
-    mom = compute_momentum(group, body)
-    inp = prepare_kernel(group.world_pos_m[:, group.joint_mask], point_cloud_weights(group, args.weights, body),
-                         group.clip_ranges, db.window, mom.linear, mom.angular)
-    return lambda i0, i1: compute_block(inp, (i0, i1), (0, inp.n_frames))

@@ -26,6 +26,12 @@ def add_graph_args(p: argparse.ArgumentParser) -> None:
                    help=f"linear momentum distance threshold in kg·m/s (default {DEFAULT_LIN})")
     p.add_argument("--ang", type=float, default=DEFAULT_ANG,
                    help=f"angular momentum distance threshold in kg·m²/s (default {DEFAULT_ANG})")
+    p.add_argument("--grf", type=float, default=None, metavar="N",
+                   help="hybrid mode: also keep only transitions whose ground-reaction-force distance is ≤ N newtons "
+                   "(default: no force filter)")
+    p.add_argument("--torque", type=float, default=None, metavar="NM",
+                   help="hybrid mode: also keep only transitions whose torque distance (about the COM) is ≤ NM N·m "
+                   "(default: no torque filter)")
     from mgcore.cli.build import add_db_args
 
     add_db_args(p, memory=False)  # --window, --weights, --cache: the database the graph is built from
@@ -50,9 +56,11 @@ def database(args: argparse.Namespace, group):
     """The group's distance database, from the cache (mgcore.cache) when a valid entry exists."""
     from mgcore.cache import load_or_build
     from mgcore.cli.build import params_from_args
+    from mgcore.cli.common import cache_warner
 
     try:
-        dbs, _ = load_or_build([group], params_from_args(args), cache_dir=args.cache)
+        dbs, _ = load_or_build([group], params_from_args(args), cache_dir=args.cache,
+                               warn=cache_warner(args.cache))
     except ValueError as exc:
         raise CLIError(str(exc)) from None
     return dbs[0]
@@ -61,16 +69,24 @@ def database(args: argparse.Namespace, group):
 def build(args: argparse.Namespace):
     """Load, choose the group, get its database and build the graph. Returns (group, graph)."""
     from mgcore.graph import build_graph, check_thresholds
+    from mgcore.validate import check_thresholds as validate_thresholds
 
+    extra = {k: getattr(args, k) for k in ("grf", "torque") if getattr(args, k, None) is not None}
+    validate_thresholds(args.mode, pc=args.pc, lin=args.lin, ang=args.ang, **extra)
+    grf, torque = getattr(args, "grf", None), getattr(args, "torque", None)
     try:
-        check_thresholds(args.mode, args.pc, args.lin, args.ang)
+        check_thresholds(args.mode, args.pc, args.lin, args.ang, grf, torque)
     except ValueError as exc:
         raise CLIError(str(exc)) from None
     result = load(args)
     group = choose_group(result, args.group)
+    if args.window is not None:
+        from mgcore.validate import check_window
+
+        check_window(args.window, clip_frames=[int(b - a) for a, b in group.clip_ranges])
     db = database(args, group)
     try:
-        graph = build_graph(db, group, args.mode, args.pc, args.lin, args.ang)
+        graph = build_graph(db, group, args.mode, args.pc, args.lin, args.ang, grf, torque)
     except ValueError as exc:
         raise CLIError(str(exc)) from None
     if graph.message:
@@ -83,6 +99,10 @@ def summary(graph, group) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.graphml:
+        from mgcore.validate import check_output_file
+
+        check_output_file(args.graphml, "graphml", force=args.force, option="--graphml")
     group, graph = build(args)
     if args.graphml:
         try:

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
-from mgcore.cli.common import add_data_args, load, print_json
+from mgcore.cli.common import CLIError, add_data_args, load, print_json
 
 
 def register(sub) -> None:
@@ -13,31 +14,47 @@ def register(sub) -> None:
                        "group, unit scale, height, mean root speed and mean |p| and |L|; per group: joints and clips; "
                        "and the physics body (total mass and segments).")
     add_data_args(p)
-    p.add_argument("--json", action="store_true", help="print JSON (keys: clips, groups, body, errors)")
+    p.add_argument("--json", action="store_true", help="print JSON (keys: clips, groups, body, errors); exit 2 "
+                   "when no clip loads (clips empty, errors filled)")
     p.set_defaults(func=run)
 
 
 def collect(args: argparse.Namespace) -> dict:
     import numpy as np
 
-    from mgcore.body import body_table, build_body, compute_momentum, estimate_stature_m
+    from mgcore.body import GRAVITY_M_S2, body_table, build_body, compute_momentum, estimate_stature_m
 
-    result = load(args, quiet=True)
+    result = load(args, quiet=True, allow_empty=True)
+    if not result.groups and not args.json:
+        for e in result.errors:
+            print(f"skipped {e.message}", file=sys.stderr)
+        bad = f" ({len(result.errors)} bad files, reasons above)" if result.errors else ""
+        raise CLIError(f"{result.root}: no loadable BVH clip{bad}")
     clips, groups, bodies = [], [], []
     for g in result.groups:
         body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
         mom = compute_momentum(g, body)
-        stature = estimate_stature_m(body)
+        # Each clip's stature from its own file's bones (clips of another subject are retargeted in the group).
+        statures = {}
+        for s in np.unique(g.skeleton_set).tolist():
+            c0 = int(np.flatnonzero(g.skeleton_set == s)[0])
+            own = body if s == g.skeleton_set[0] else build_body(g.clip_skeleton(c0), mass_kg=args.mass,
+                                                                 table=args.body)
+            statures[s] = estimate_stature_m(own)
         speed = g.mean_root_speed_m_s()
         p_norm = np.linalg.norm(mom.linear, axis=1)
         l_norm = np.linalg.norm(mom.angular, axis=1)
+        body_weight_n = body.total_mass_kg * -GRAVITY_M_S2[1]
         for c in range(g.n_clips):
             sl = g.clip_slice(c)
+            stature = statures[int(g.skeleton_set[c])]
             clips.append({
                 "name": g.clip_names[c],
                 "file": g.clip_files[c],
                 "frames": int(sl.stop - sl.start),
                 "native_frames": int(g.native_frames[c]),
+                "trimmed_frames": int(g.trimmed_frames[c]),
+                "repaired_frames": int(g.repaired_frames[c]),
                 "fps": g.fps,
                 "native_fps": round(float(g.native_fps[c]), 4),
                 "duration_s": round((sl.stop - sl.start - 1) / g.fps, 4),
@@ -46,13 +63,19 @@ def collect(args: argparse.Namespace) -> dict:
                 # Stature from leg length (Drillis & Contini); the posed joint extent when no legs are recognised.
                 "height_m": round(stature if stature is not None else float(g.height_m[c]), 4),
                 "joint_extent_m": round(float(g.height_m[c]), 4),
+                "skeleton": int(g.skeleton_set[c]),
+                "root_scale": round(float(g.root_scale[c]), 6),
                 "mean_speed_m_s": round(float(speed[c]), 4),
                 "mean_linear_momentum": round(float(p_norm[sl].mean()), 4),
                 "mean_angular_momentum": round(float(l_norm[sl].mean()), 4),
+                # METHOD.md §8: F_grf = dp/dt − M g; in walking its vertical part averages M·g, peaks 1.1–1.3 M·g.
+                "mean_vertical_grf_n": round(float(mom.grf_n[sl, 1].mean()), 2),
+                "peak_vertical_grf_body_weights": round(float(mom.grf_n[sl, 1].max() / body_weight_n), 4),
             })
         joints = [n for n, end in zip(g.skeleton.names, g.skeleton.is_end_site) if not end]
         groups.append({"id": g.id, "joints": joints, "clips": list(g.clip_names), "frames": g.n_frames,
-                       "bones": body.n_bones, "warnings": g.warnings})
+                       "bones": body.n_bones, "skeletons": g.n_skeletons,
+                       "max_bone_length_diff": round(g.max_bone_length_diff, 4), "warnings": g.warnings})
         bodies.append(body_table(body, g.skeleton))
     return {
         "root": result.root,
@@ -66,9 +89,12 @@ def collect(args: argparse.Namespace) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     info = collect(args)
+    for g in info["groups"]:  # loader warnings (trimmed clips, mixed proportions): stderr, one line each
+        for w in g["warnings"]:
+            print(f"warning: {w}", file=sys.stderr)
     if args.json:
         print_json(info)
-        return 0
+        return 0 if info["clips"] else 2
     from rich.console import Console
     from rich.table import Table
 
@@ -76,19 +102,21 @@ def run(args: argparse.Namespace) -> int:
     if not console.is_terminal:
         console = Console(width=200)  # piped output: don't truncate columns to 80 characters
     t = Table(title=f"clips in {info['root']}", title_justify="left")
-    for col in ("clip", "group", "frames", "fps (native)", "s", "m/unit", "height m", "speed m/s", "|p| kg·m/s",
-                "|L| kg·m²/s"):
+    for col in ("clip", "group", "frames", "trimmed", "fps (native)", "s", "m/unit", "height m", "speed m/s",
+                "|p| kg·m/s", "|L| kg·m²/s"):
         t.add_column(col, justify="left" if col == "clip" else "right")
     for c in info["clips"]:
-        t.add_row(c["name"], str(c["group"]), str(c["frames"]), f"{c['fps']:g} ({c['native_fps']:g})",
+        t.add_row(c["name"], str(c["group"]), str(c["frames"]), str(c["trimmed_frames"]),
+                  f"{c['fps']:g} ({c['native_fps']:g})",
                   f"{c['duration_s']:.2f}", f"{c['scale_to_m']:g}", f"{c['height_m']:.2f}",
                   f"{c['mean_speed_m_s']:.2f}", f"{c['mean_linear_momentum']:.1f}", f"{c['mean_angular_momentum']:.2f}")
     console.print(t)
     for g in info["groups"]:
         console.print(f"group {g['id']}: {len(g['clips'])} clips, {g['frames']} frames, {len(g['joints'])} joints, "
                       f"{g['bones']} bones: {', '.join(g['joints'])}")
-        for w in g["warnings"]:
-            console.print(f"  warning: {w}", markup=False)
+        if g["skeletons"] > 1:
+            console.print(f"  {g['skeletons']} bone-length sets (bones differ by up to "
+                          f"{100 * g['max_bone_length_diff']:.1f} %), retargeted onto one group skeleton")
     console.print(f"body: {info['body']['mass_kg']:g} kg, Plagenhoef 1983 {info['body']['table']} table")
     # The body is short: always list each bone's segment, mass, length and radius.
     segs = info["body"]["segments"]

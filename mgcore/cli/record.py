@@ -14,8 +14,12 @@ def register(sub) -> None:
                        description="Walk the pruned motion graph and render it offscreen through EGL (Mesa llvmpipe "
                        "works), with the same renderer and UI as `mg view`. Writes OUTDIR/frame_00000.png ... (or "
                        "--mp4 FILE) and OUTDIR/session.json: data set, parameters, graph stats, transitions taken "
-                       "with frame indices, the live average transition distance per frame and, under \"timings\", "
-                       "the render and encode time per frame. The same command gives the same session. --fps is "
+                       "with frame indices, the live average transition distance per frame, the root's floor "
+                       "trajectory ([x, z] per frame), the control requests (goal, path, path error per frame), "
+                       "the walk's quality (mgcore.quality: foot skate, continuity) and, under \"timings\", "
+                       "the render and encode time per frame. The same command gives the same session. OUTDIR is "
+                       "written into a temporary folder and moved into place when complete (Ctrl-C leaves the old "
+                       "one intact); it must be new, empty or an earlier recording. --fps is "
                        "both the working frame rate of the motion and the frame rate of the recording (0: the "
                        "clips' own).")
     add_data_args(p)
@@ -33,13 +37,43 @@ def register(sub) -> None:
     p.add_argument("--mp4", default=None, metavar="FILE", help="write one MP4 (bundled ffmpeg) instead of PNGs")
     p.add_argument("--script", default=None, metavar="FILE.json",
                    help='timed actions, e.g. [{"frame": 60, "pc": 0.02}, {"frame": 90, "mode": "hybrid"}]; '
-                   'actions: pc, lin, ang, mode, key, speed, restart, show')
+                   'actions: pc, lin, ang, mode, key, speed, restart, show, figure; control: goal [x, z], path '
+                   '[[x, z], ...], steer [dx, dz] (or {"direction": [dx, dz], "speed_m_s": v}), control '
+                   '(random|path|goal|steer), min_transition_s, cleanup')
     p.add_argument("--no-cache", action="store_true", help="build the distance database in memory, not cached")
+    p.add_argument("--figure", choices=("body", "stick"), default="body",
+                   help="draw the body's capsules (default) or a stick figure: bones as lines, joints as dots")
+    p.add_argument("--blend-tint", action="store_true", help="tint the character while a transition blend plays")
+    add_control_args(p)
     p.set_defaults(func=run)
 
 
+def add_control_args(p) -> None:
+    """--min-transition-s and --no-cleanup: the walker's options, shared by `mg record` and `mg view` (as `mg walk`
+    names them; --min-transition, the sweep's name, works too)."""
+    p.add_argument("--min-transition-s", "--min-transition", dest="min_transition", type=float, default=1.0,
+                   metavar="S",
+                   help="minimum time between transitions, s (default 1.0; 0: a transition at any node)")
+    p.add_argument("--no-cleanup", action="store_true", help="turn the footskate cleanup off (to compare)")
+
+
+def check_control_args(args) -> None:
+    from app.state import MIN_TRANSITION_RANGE
+    from mgcore.validate import check_number
+
+    check_number(args.min_transition, "--min-transition-s", lo=0.0, hi=MIN_TRANSITION_RANGE[1], unit="s")
+
+
+def load_options(args: argparse.Namespace) -> dict:
+    """The loading options of add_data_args that a session passes to mgcore.dataset.load_motions."""
+    return {"trim": getattr(args, "trim", "auto"), "root_offset": getattr(args, "root_offset", "replace"),
+            "group_by": getattr(args, "group_by", "names")}
+
+
 def run(args: argparse.Namespace) -> int:
-    from app.record import RecordError, RecordOptions, load_script, parse_size, record
+    from app.record import RecordError, RecordOptions, check_outputs, load_script, parse_size, record
+
+    check_control_args(args)
 
     try:
         opts = RecordOptions(
@@ -48,7 +82,10 @@ def run(args: argparse.Namespace) -> int:
             mp4=Path(args.mp4) if args.mp4 else None, script=load_script(args.script) if args.script else [],
             script_path=args.script, data_fps=args.fps, scale=args.scale, group=args.group, body=args.body,
             mass=args.mass, use_cache=not args.no_cache,
-            cache_dir=args.cache, window=args.window, weights=args.weights)
+            cache_dir=args.cache, window=args.window, weights=args.weights, figure=args.figure,
+            blend_tint=args.blend_tint, min_transition_s=args.min_transition, cleanup=not args.no_cleanup,
+            **load_options(args))
+        check_outputs(opts.out, opts.mp4, force=getattr(args, "force", False))   # before any work
         result = record(opts)
     except RecordError as exc:
         raise CLIError(str(exc)) from None

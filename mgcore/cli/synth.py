@@ -24,11 +24,11 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from mgcore import synth
+    from mgcore.validate import check_seed
 
     seed = synth.DEFAULT_SEED if args.seed is None else args.seed
     fps = synth.DEFAULT_FPS if args.fps is None else args.fps
-    if seed < 0:
-        raise CLIError(f"--seed must be >= 0, got {seed}")
+    seed = check_seed(seed)
     if not 10.0 <= fps <= 480.0:
         raise CLIError(f"--fps must be between 10 and 480, got {fps}")
     out = Path(args.outdir)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from mgcore.cli.build import add_db_args
 from mgcore.cli.common import CLIError, add_data_args, data_dir
+from mgcore.cli.record import add_control_args, check_control_args, load_options
 
 
 def register(sub) -> None:
@@ -14,7 +15,9 @@ def register(sub) -> None:
                        description="Open a window where a character walks the pruned motion graph of DIR (default: "
                        "the built-in data set) in real time. Keys: space pause, Left/Right step, +/- speed, R restart "
                        "with a new seed, F follow/free camera, H help, U panels, Esc quit. Mouse: left drag orbit, "
-                       "right or middle drag pan, wheel zoom. Needs a display (or Xvfb); see `mg record` headless.")
+                       "right or middle drag pan, wheel zoom. Control panel: goal mode click the ground, path mode "
+                       "drag a path (Ctrl+drag orbits), W A S D / arrows (steer mode) / a gamepad's left stick steer "
+                       "relative to the camera. Needs a display (or Xvfb); see `mg record` headless.")
     add_data_args(p)
     add_db_args(p, memory=False)   # --window, --weights, --cache: the database the graph is built from
     p.add_argument("--mode", choices=("pointcloud", "momentum", "hybrid"), default="hybrid",
@@ -26,22 +29,45 @@ def register(sub) -> None:
     p.add_argument("--size", default="1280x720", help="window size WxH (default 1280x720)")
     p.add_argument("--no-ui", action="store_true", help="start with the panels hidden (U shows them)")
     p.add_argument("--no-cache", action="store_true", help="build the distance database in memory, not cached")
+    p.add_argument("--figure", choices=("body", "stick"), default="body",
+                   help="draw the body's capsules (default) or a stick figure: bones as lines, joints as dots")
+    p.add_argument("--blend-tint", action="store_true", help="tint the character while a transition blend plays")
     p.add_argument("--frames", type=int, default=None, metavar="N",
                    help="test mode: render N frames (motion advances 1/fps per frame), then exit")
     p.add_argument("--screenshot", default=None, metavar="PNG", help="with --frames: save the last frame")
     p.add_argument("--no-vsync", action="store_true", help="do not wait for vertical sync (benchmarks)")
     p.add_argument("--stats", default=None, metavar="JSON", help="write the frame-time breakdown on exit")
+    p.add_argument("--script", default=None, metavar="FILE.json",
+                   help="timed actions as in `mg record --script` (frame: walking frames from the start), e.g. "
+                   '[{"frame": 0, "goal": [3, 2]}]')
+    add_control_args(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.record import RecordError, parse_size
+    from app.record import RecordError, load_script, parse_size
     from app.viewer import ViewerError, ViewerOptions, run_viewer
 
+    check_control_args(args)
     if args.frames is not None and args.frames < 1:
         raise CLIError("--frames must be >= 1")
     if args.screenshot and args.frames is None:
         raise CLIError("--screenshot needs --frames N")
+    from mgcore.validate import check_output_file
+
+    force = getattr(args, "force", False)
+    if args.screenshot:   # refused before the window opens: a folder, another kind of file, an unwritable place
+        check_output_file(args.screenshot, "png", force=force, option="--screenshot")
+    if args.stats:
+        check_output_file(args.stats, "json", force=force, option="--stats")
+    from app.record import probe_writable
+
+    try:
+        for path, option in ((args.screenshot, "--screenshot"), (args.stats, "--stats")):
+            if path:
+                probe_writable(Path(path), option)
+    except RecordError as exc:
+        raise CLIError(str(exc)) from None
     try:
         opts = ViewerOptions(
             folder=data_dir(args), size=parse_size(args.size), frames=args.frames,
@@ -49,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
             mode=args.mode, pc=args.pc, lin=args.lin, ang=args.ang, fps=args.fps, scale=args.scale,
             group=args.group, body=args.body, mass=args.mass, use_cache=not args.no_cache, show_ui=not args.no_ui,
             stats_out=Path(args.stats) if args.stats else None, cache_dir=args.cache, window=args.window,
-            weights=args.weights)
+            weights=args.weights, figure=args.figure, blend_tint=args.blend_tint,
+            script=load_script(args.script) if args.script else [], min_transition_s=args.min_transition,
+            cleanup=not args.no_cleanup, **load_options(args))
         return run_viewer(opts)
     except (ViewerError, RecordError) as exc:
         raise CLIError(str(exc)) from None

@@ -24,19 +24,46 @@ def register(sub) -> None:
     p.add_argument("--policy", choices=("uniform", "weighted"), default="uniform",
                    help="uniform: every out-edge alike; weighted: P ∝ exp(−D/σ), σ the graph's mean transition D, "
                    "so low-D transitions are favoured (default uniform)")
+    p.add_argument("--min-transition-s", type=float, default=1.0, metavar="S",
+                   help="minimum seconds of motion played along a clip between two transitions (after the previous "
+                   "blend ends); before that the walk plays on, unless the clip ends (default 1.0; 0: a transition "
+                   "may follow at every node)")
+    p.add_argument("--no-cleanup", action="store_true",
+                   help="skip the footskate cleanup (mgcore.footskate: planted toes locked, two-bone leg IK), on by "
+                   "default, to compare")
     p.add_argument("--out", default=None, metavar="BVH", help="write the walk to this BVH file")
     p.add_argument("--json", action="store_true",
                    help="print JSON: frames, seconds, transitions (frame, from, to, D, lin, ang), "
-                   "mean_transition_distance, graph (the `mg graph` stats)")
+                   "mean_transition_distance, graph (the `mg graph` stats), quality (mgcore.quality.measure_walk: "
+                   "foot_skate_m_s, foot_skate_blend_m_s, source_foot_skate_m_s, continuity ratios)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.seconds > 0:
-        raise CLIError(f"--seconds must be > 0, got {args.seconds}")
+    from mgcore.validate import check_frames, check_output_file, check_seconds, check_seed
+
+    args.seconds = check_seconds(args.seconds)
+    args.seed = check_seed(args.seed)
+    if args.out:
+        check_output_file(args.out, "bvh", force=args.force, option="--out")
     group, graph = build(args)
-    walker = graph.walker(seed=args.seed, policy=args.policy)
+    if args.out:
+        from mgcore.validate import check_not_input
+
+        check_not_input(args.out, group.clip_files, option="--out")
+    n_joints = group.skeleton.n_joints
+    # root [3] + local quaternions [J, 4] in float64, and the BVH text (~12 characters per channel)
+    check_frames(args.seconds * group.fps, 8 * (3 + 4 * n_joints) + 12 * (3 + 3 * n_joints),
+                 f"a {args.seconds:g} s walk at {group.fps:g} fps", "lower --seconds or --fps")
+    from mgcore.walk import Walker
+
+    try:
+        walker = Walker(graph, seed=args.seed, policy=args.policy, min_transition_s=args.min_transition_s)
+    except ValueError as exc:
+        raise CLIError(f"--min-transition-s: {exc}") from None
     frames = walker.take_seconds(args.seconds)
+    if not args.no_cleanup:
+        frames = clean(frames, group)
     if args.out:
         from mgcore.bvh import write_bvh
 
@@ -50,8 +77,15 @@ def run(args: argparse.Namespace) -> int:
         "transitions": [t.to_dict() for t in walker.transitions],
         "mean_transition_distance": walker.mean_transition_distance,
         "graph": summary(graph, group),
+        "cleanup": not args.no_cleanup,
     }
     if args.json:
+        from mgcore import quality
+        from mgcore.body import build_body
+
+        body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
+        info["quality"] = quality.measure_walk(frames, group, body, graph.window,
+                                               transition_frames=[t.frame for t in walker.transitions])
         print_json(info)
         return 0
     mean = info["mean_transition_distance"]
@@ -64,3 +98,13 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         print(f"wrote {args.out}")
     return 0
+
+
+def clean(frames, group):
+    """Footskate cleanup of a finished walk; a skeleton without legs to solve is a one-line error."""
+    from mgcore.footskate import clean_frames
+
+    try:
+        return clean_frames(frames, group)
+    except ValueError as exc:
+        raise CLIError(f"footskate cleanup: {exc} (use --no-cleanup)") from None

@@ -1,0 +1,238 @@
+"""`mg path [DIR] --path "x,z x,z …" | --path-file FILE.json [--out walk.bvh] [--json]`: follow a floor path.
+
+The walk starts at the path's first point facing its first segment (mgcore.control.start_pose), a path controller
+(mgcore.control, METHOD.md §9) chooses the edges, and the walk stops at the end: at the frame closest to the last
+point once the root has come within reach of it (or after --max-seconds). Errors are measured on the exported
+motion: the distance of the root's floor path to the polyline (nearest point), per frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from typing import TYPE_CHECKING
+
+from mgcore.cli.common import CLIError, add_data_args, print_json
+from mgcore.cli.graph import add_graph_args, build, summary
+
+if TYPE_CHECKING:
+    import numpy as np
+
+
+def register(sub) -> None:
+    p = sub.add_parser("path", help="walk along a floor path (x,z points in metres) and write the motion as BVH",
+                       description="Build the pruned motion graph, start at the path's first point facing its first "
+                       "segment, let the path planner (beam search over the graph's edges, replanning over a "
+                       "horizon) choose the transitions, stop at the end, clean the feet and write the motion.")
+    add_data_args(p)
+    add_graph_args(p)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--path", dest="path_points", metavar='"X,Z X,Z ..."',
+                     help='the path\'s points in metres on the floor (x, z; y is up), e.g. "0,0 6,0 6,6"')
+    src.add_argument("--path-file", metavar="JSON",
+                     help='a JSON file: [[x, z], ...] or {"path": [[x, z], ...]}')
+    p.add_argument("--speed", type=float, default=None, metavar="M_S",
+                   help="the pace the planner asks for, m/s (default 1.2)")
+    p.add_argument("--cost", choices=("nearest", "arc", "time"), default="nearest",
+                   help="the planner's error per frame: nearest (distance to the nearest point of the path, progress "
+                   "tracked forward; default), arc (Kovar's: the path point at equal arc length), time (a target "
+                   "moving along the path at the pace); each plus the lag behind the pace")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the walker (default 0)")
+    p.add_argument("--min-transition-s", type=float, default=0.5, metavar="S",
+                   help="minimum seconds played along a clip between transitions (default 0.5)")
+    p.add_argument("--max-seconds", type=float, default=None, metavar="S",
+                   help="give up after this long (default: 3 × the path length at the pace, + 10 s)")
+    p.add_argument("--no-cleanup", action="store_true", help="skip the footskate cleanup (on by default)")
+    p.add_argument("--out", default=None, metavar="BVH", help="write the walk to this BVH file")
+    p.add_argument("--json", action="store_true",
+                   help="print JSON: frames, seconds, path_length_m, walked_length_m, mean_error_m, max_error_m, "
+                   "end_distance_m, reached_end, transitions, planning_ms_mean, planning_ms_max, quality, graph")
+    p.set_defaults(func=run)
+
+
+def parse_points(text: str, where: str = "--path") -> np.ndarray:
+    """`"x,z x,z ..."` → `[P, 2]`; a one-line error naming the bad point."""
+    import numpy as np
+
+    pts = []
+    for k, tok in enumerate(text.replace(";", " ").split()):
+        parts = tok.split(",")
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            x, z = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise CLIError(f"{where}: point {k + 1} ({tok!r}) is not x,z") from None
+        pts.append((x, z))
+    return check_path(np.array(pts, dtype=np.float64).reshape(-1, 2), where)
+
+
+def read_path_file(path: str) -> np.ndarray:
+    import numpy as np
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except OSError as exc:
+        raise CLIError(f"{path}: {exc.strerror or exc}") from None
+    except json.JSONDecodeError as exc:
+        raise CLIError(f"{path}: not JSON (line {exc.lineno}: {exc.msg})") from None
+    if isinstance(data, dict):
+        if "path" not in data:
+            raise CLIError(f'{path}: a JSON object needs a "path" key ([[x, z], ...])')
+        data = data["path"]
+    try:
+        pts = np.asarray(data, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise CLIError(f"{path}: the path must be a list of [x, z] numbers") from None
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise CLIError(f"{path}: the path must be a list of [x, z] pairs, got shape {list(pts.shape)}")
+    return check_path(pts, path)
+
+
+def check_path(pts: np.ndarray, where: str) -> np.ndarray:
+    import numpy as np
+
+    if not np.all(np.isfinite(pts)):
+        raise CLIError(f"{where}: the points must be finite numbers")
+    if pts.shape[0] < 2:
+        raise CLIError(f"{where}: a path needs at least 2 points, got {pts.shape[0]}")
+    if not np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() > 0:
+        raise CLIError(f"{where}: the path has zero length")
+    if np.linalg.norm(pts[1] - pts[0]) == 0:
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0])
+        pts = pts[keep]
+    return pts
+
+
+def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: float = 0.5,
+                speed_m_s: float | None = None, max_seconds: float | None = None, chunk: int = 4,
+                **controller_params):
+    """Walk `graph` along `path_xz` `[P, 2]`. Returns (frames, walker, controller, end index) with frames cut at the
+    closest approach to the end (mgcore.walk.WalkFrames, raw: not cleaned)."""
+    import numpy as np
+
+    from mgcore import control
+    from mgcore.walk import Walker
+
+    params = dict(controller_params)
+    if speed_m_s is not None:
+        params["speed_m_s"] = float(speed_m_s)
+    ctl = control.make_controller("path", graph, path_xz=path_xz, **params)
+    tab = ctl.tables()
+    node, x, z, h = control.start_pose(tab, path_xz, ctl.speed_m_s)
+    walker = Walker(graph, seed=seed, min_transition_s=min_transition_s)
+    walker.place(x, z, h, node=node)
+    walker.set_controller(ctl)
+    fps = float(graph.group.fps)
+    length = ctl.path_length_m
+    if max_seconds is None:
+        max_seconds = 3.0 * length / max(ctl.speed_m_s, 0.1) + 10.0
+    n_max = max(1, int(math.ceil(max_seconds * fps)))
+    parts = []
+    n = 0
+    near_from = None  # first frame after which the root may be finishing (progress within 1.5 m of the end)
+    while n < n_max and not ctl.reached:
+        fr = walker.take(min(chunk, n_max - n))
+        parts.append(fr)
+        if near_from is None and ctl.progress_m >= length - 1.5:
+            near_from = n
+        n += len(fr)
+    from mgcore.walk import WalkFrames
+
+    frames = WalkFrames(*(np.concatenate(c) for c in zip(*[(p.root_pos_m, p.local_quat, p.world_pos_m, p.blending,
+                                                            p.clip, p.frame) for p in parts], strict=True)))
+    if near_from is None:  # never came close: keep the whole walk
+        end = len(frames)
+    else:
+        d_end = np.linalg.norm(frames.root_pos_m[near_from:, [0, 2]] - path_xz[-1], axis=1)
+        end = near_from + int(np.argmin(d_end)) + 1
+    frames = WalkFrames(frames.root_pos_m[:end], frames.local_quat[:end], frames.world_pos_m[:end],
+                        frames.blending[:end], frames.clip[:end], frames.frame[:end])
+    return frames, walker, ctl, end
+
+
+def path_metrics(frames, path_xz: np.ndarray, reach_m: float) -> dict:
+    """Errors of the root floor path `frames.root_pos_m[:, (x, z)]` against the polyline."""
+    import numpy as np
+
+    from mgcore.control import distance_to_polyline, polyline_arclength
+
+    root = frames.root_pos_m[:, [0, 2]]
+    err = distance_to_polyline(root, path_xz)
+    end_d = float(np.linalg.norm(root[-1] - path_xz[-1]))
+    return {
+        "path_length_m": float(polyline_arclength(path_xz)[-1]),
+        "walked_length_m": float(np.linalg.norm(np.diff(root, axis=0), axis=1).sum()),
+        "mean_error_m": float(err.mean()),
+        "max_error_m": float(err.max()),
+        "end_distance_m": end_d,
+        "reached_end": bool(end_d <= reach_m),
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    from mgcore.validate import check_number, check_output_file, check_seed
+
+    args.seed = check_seed(args.seed)
+    pts = parse_points(args.path_points) if args.path_points is not None else read_path_file(args.path_file)
+    if args.speed is not None:
+        check_number(args.speed, "--speed", lo=0.05, hi=20.0, unit="m/s")
+    check_number(args.min_transition_s, "--min-transition-s", lo=0.0, hi=60.0, unit="s")
+    if args.max_seconds is not None:
+        check_number(args.max_seconds, "--max-seconds", lo=0.1, hi=3600.0, unit="s")
+    if args.out:
+        check_output_file(args.out, "bvh", force=args.force, option="--out")
+    group, graph = build(args)
+    if graph.is_empty:
+        raise CLIError("the motion graph is empty, so the walk cannot turn: loosen the thresholds")
+    t0 = time.perf_counter()
+    frames, walker, ctl, end = follow_path(graph, pts, seed=args.seed, min_transition_s=args.min_transition_s,
+                                           speed_m_s=args.speed, max_seconds=args.max_seconds, path_cost=args.cost)
+    if not args.no_cleanup:
+        from mgcore.cli.walk import clean
+
+        frames = clean(frames, group)
+    wall_s = time.perf_counter() - t0
+    if args.out:
+        from mgcore.bvh import write_bvh
+
+        try:
+            write_bvh(args.out, group.skeleton, frames.root_pos_m, frames.local_quat, group.dt_s)
+        except OSError as exc:
+            raise CLIError(f"{args.out}: {exc.strerror or exc}") from None
+    transitions = [t for t in walker.transitions if t.frame < end]
+    stats = ctl.stats()
+    info = {
+        "frames": len(frames),
+        "seconds": len(frames) * group.dt_s,
+        **path_metrics(frames, pts, ctl.reach_radius_m),
+        "transitions": len(transitions),
+        "planning_ms_mean": stats["planning_ms_mean"],
+        "planning_ms_max": stats["planning_ms_max"],
+        "decisions": stats["decisions"],
+        "plans": stats["plans"],
+        "wall_s": wall_s,
+        "cleanup": not args.no_cleanup,
+        "graph": summary(graph, group),
+    }
+    if args.json:
+        from mgcore import quality
+        from mgcore.body import build_body
+
+        body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
+        info["quality"] = quality.measure_walk(frames, group, body, graph.window,
+                                               transition_frames=[t.frame for t in transitions])
+        print_json(info)
+        return 0
+    print(f"path: {info['path_length_m']:.2f} m, walked {info['walked_length_m']:.2f} m in {info['frames']} frames "
+          f"({info['seconds']:.2f} s at {group.fps:g} fps), {info['transitions']} transitions")
+    print(f"error to the path: mean {info['mean_error_m']:.3f} m, max {info['max_error_m']:.3f} m; end "
+          f"{info['end_distance_m']:.2f} m from the last point ({'reached' if info['reached_end'] else 'not reached'})")
+    print(f"planning: {info['planning_ms_mean']:.2f} ms mean, {info['planning_ms_max']:.1f} ms max per decision "
+          f"({info['decisions']} decisions, {info['plans']} plans)")
+    if args.out:
+        print(f"wrote {args.out}")
+    return 0
