@@ -14,7 +14,8 @@
    2 GB budget);
 5. mg's time on the 6 GAMES-105 clips at 30 fps (fairmotion's motion graph: 11–20 s on them);
 6. first-run latency: `mg build` of the built-in data set in a fresh process with an empty numba cache and an empty
-   database cache (what a new user or a fresh CI machine pays), against the same with a warm numba cache.
+   database cache (what a new user or a fresh CI machine pays), against the same with a warm numba cache, and the
+   CPU seconds numba spends compiling each kernel in the first (numba's compile events).
 
     python bench/distance_db.py [--data DIR] [--synthetic-frames 50000] [--skip-synthetic] [--skip-first-run] [--json]
 """
@@ -167,21 +168,48 @@ def case_synthetic(data: Path, frames: int) -> dict:
             "candidates": {kk: len(t) for kk, t in db.candidates.items()}, "peak_rss_mb": peak_rss_mb()}
 
 
+# `mg build` with numba's compile events recorded: {function: CPU seconds of its compile (its thread), nested
+# compiles included} written as JSON to argv[1]; the rest of argv goes to mg.
+_COMPILE_PROBE = """
+import json, sys, time
+from numba.core import event
+times, stack = {}, []
+class Probe(event.Listener):
+    def on_start(self, e):
+        stack.append(time.thread_time())
+    def on_end(self, e):
+        name = e.data["dispatcher"].py_func.__module__ + "." + e.data["dispatcher"].py_func.__qualname__
+        times[name] = times.get(name, 0.0) + time.thread_time() - stack.pop()
+event.register("numba:compile", Probe())
+from mgcore.cli import main
+log = sys.argv[1]
+rc = main(sys.argv[2:])
+open(log, "w").write(json.dumps(times))
+sys.exit(rc)
+"""
+
+
 def first_run() -> dict:
     """`mg build` of the built-in data set in fresh processes: empty numba cache + empty database cache (a new
-    user), then warm numba cache + empty database cache (every later build of new data)."""
+    user), then warm numba cache + empty database cache (every later build of new data). `compile_cpu_s`: CPU
+    seconds of each mgcore kernel's numba compile in the first (nested compiles included)."""
     out = {}
     with tempfile.TemporaryDirectory() as numba_dir:
         for name in ("empty_numba_cache_s", "warm_numba_cache_s"):
             with tempfile.TemporaryDirectory() as cache_dir:
                 env = {**os.environ, "NUMBA_CACHE_DIR": numba_dir, "MG_CACHE_DIR": cache_dir}
+                log = Path(cache_dir) / "compile.json"
                 t0 = time.perf_counter()
-                proc = subprocess.run([sys.executable, "-m", "mgcore.cli", "build", "--json"], env=env, cwd=ROOT,
-                                      capture_output=True, text=True, check=True)
+                proc = subprocess.run([sys.executable, "-c", _COMPILE_PROBE, str(log), "build", "--json"], env=env,
+                                      cwd=ROOT, capture_output=True, text=True, check=True)
                 out[name] = time.perf_counter() - t0
                 info = json.loads(proc.stdout)
                 out["pairs"] = info["pairs"]
                 out[name.replace("_s", "_build_s")] = info["seconds"]
+                if name == "empty_numba_cache_s":
+                    times = json.loads(log.read_text())
+                    out["compile_cpu_s"] = {k.split(".")[-1]: round(v, 3) for k, v in times.items()
+                                            if k.startswith("mgcore.")}
     out["load_avg"] = os.getloadavg()
     return out
 
@@ -356,7 +384,7 @@ def main() -> int:
         f = res["first_run"]
         print(f"6. first run, `mg build` of the built-in set ({f['pairs']:,} pairs) in a fresh process: empty numba "
               f"cache {f['empty_numba_cache_s']:.2f} s, warm numba cache {f['warm_numba_cache_s']:.2f} s "
-              f"(load average {f['load_avg'][0]:.1f})")
+              f"(load average {f['load_avg'][0]:.1f}); numba compile CPU s per kernel {f['compile_cpu_s']}")
     return 0
 
 

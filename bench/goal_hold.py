@@ -4,7 +4,8 @@ with the root within 1 m of the goal").
     python bench/goal_hold.py [FOLDER] [--seconds S] [--min-transition-s S]
 
 Like `mg record --script` with a {"goal": start + offset} action at frame 0 (default hybrid graph, Walker with
-footskate cleanup, min_transition_s 1.0 as the viewer defaults to, 30 fps): seeds 0..5 × offsets [3,-3] [-3,3] [4,1]
+footskate cleanup, walker min_transition_s 1.0 as the viewer defaults to, which the goal controller lowers to its own
+0.5 s, 30 fps): seeds 0..5 × offsets [3,-3] [-3,3] [4,1]
 m. Per run: the distance (m) of the returned root to the goal at the end, the first second within 1 m, and the
 largest distance after that. Target: every run that comes within 1 m in time ends within 1 m.
 """
@@ -28,18 +29,17 @@ from mgcore.graph import build_graph  # noqa: E402
 from mgcore.walk import Walker  # noqa: E402
 
 SEEDS = range(6)
-KW = {}
 OFFSETS = ([3.0, -3.0], [-3.0, 3.0], [4.0, 1.0])
 
 
-def goal_run(graph, seed: int, offset, seconds: float, min_transition_s: float) -> tuple[np.ndarray, dict]:
+def goal_run(graph, seed: int, offset, seconds: float, walker_gap_s: float, **kw) -> tuple[np.ndarray, dict]:
     """The returned root's distance to the goal per frame `[n]` (m) and the controller's stats."""
     fps = float(graph.group.fps)
     n = int(round(seconds * fps))
-    w = Walker(graph, seed=seed, min_transition_s=min_transition_s, cleanup=True)
+    w = Walker(graph, seed=seed, min_transition_s=walker_gap_s, cleanup=True)
     first = w.next_frame()
     goal = first.root_pos_m[[0, 2]] + np.asarray(offset)
-    c = control.make_controller("goal", graph, goal_xz=goal, **KW)
+    c = control.make_controller("goal", graph, goal_xz=goal, **kw)
     w.set_controller(c)
     rest = w.take(n - 1)
     xz = np.concatenate([first.root_pos_m[None, [0, 2]], rest.root_pos_m[:, [0, 2]]])
@@ -51,28 +51,28 @@ def main() -> None:
     ap.add_argument("folder", nargs="?", default=str(ROOT.parent / "shared" / "data" / "bvh" / "games105"))
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--min-transition-s", type=float, default=1.0)
-    ap.add_argument("--gv", type=str, default="")
-    ap.add_argument("--horizon", type=float, default=None)
-    ap.add_argument("--beam", type=int, default=32)
+    ap.add_argument("--seeds", type=int, nargs=2, default=[0, 6], metavar=("FIRST", "STOP"))
+    ap.add_argument("--controller-gap-s", type=float, default=None,
+                    help="the controller's min_transition_s (default: its own, 0.5 s; -1: None, the walker's)")
+    ap.add_argument("--horizon-s", type=float, default=None)
+    ap.add_argument("--beam", type=int, default=None)
     a = ap.parse_args()
-    if a.gv:
-        v, sub = a.gv.split(",")
-        control._GV[:] = [int(v), float(sub)]
-    global KW
-    KW = {"beam": a.beam}
-    if a.horizon:
-        KW["horizon_s"] = a.horizon
+    kw = {k: v for k, v in (("horizon_s", a.horizon_s), ("beam", a.beam)) if v is not None}
+    if a.controller_gap_s is not None:
+        kw["min_transition_s"] = None if a.controller_gap_s < 0 else a.controller_gap_s
     group = load_motions(Path(a.folder), fps=30).groups[0]
     dbs, _ = load_or_build([group], warn=lambda m: None)
     graph = build_graph(dbs[0], group)
     fps = float(group.fps)
-    print(f"{Path(a.folder).name}: graph {graph.n_nodes} nodes, {a.seconds:g} s, min gap {a.min_transition_s:g} s")
+    gap = control.make_controller("goal", graph, goal_xz=[0, 0], **kw).transition_gap_s(a.min_transition_s)
+    print(f"{Path(a.folder).name}: graph {graph.n_nodes} nodes, {a.seconds:g} s, walker min gap "
+          f"{a.min_transition_s:g} s, applied in goal mode {gap:g} s, {kw or 'controller defaults'}")
     ends, ok, late, ms = [], 0, 0, []
     t0 = time.perf_counter()
-    for seed in SEEDS:
+    for seed in range(*a.seeds):
         row = []
         for off in OFFSETS:
-            d, st = goal_run(graph, seed, off, a.seconds, a.min_transition_s)
+            d, st = goal_run(graph, seed, off, a.seconds, a.min_transition_s, **kw)
             ms.append(st["planning_ms_mean"])
             inside = np.flatnonzero(d <= 1.0)
             t_in = inside[0] / fps if inside.size else float("nan")

@@ -182,8 +182,8 @@ def measure(n_frames: int, mode: str, worker_threads: str, caps_name: str = "def
     elif mode.startswith("local:"):
         from mgcore.distributed import build_from_arrays_distributed, dask_client
 
-        threads = "client" if worker_threads == "client" else (None if worker_threads == "worker" else
-                                                               int(worker_threads))
+        threads = (worker_threads if worker_threads in ("client", "auto") else
+                   None if worker_threads == "worker" else int(worker_threads))
         result["worker_threads"] = worker_threads
         with dask_client(mode) as client:
             build_from_arrays_distributed(*warm, client=client, threads=threads, **warm_extra)
@@ -265,8 +265,9 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, nargs="+", default=[20_000, 50_000, 100_000])
     ap.add_argument("--modes", nargs="+", default=["single", "local:2"],
                     help="single, local:N, cuda, torch-cpu (each size × each mode)")
-    ap.add_argument("--worker-threads", default="client",
-                    help="numba threads per dask task: client (bit-identical, default), worker, or a number")
+    ap.add_argument("--worker-threads", default="auto",
+                    help="numba threads per dask task: auto (default: a host's cores over its worker threads), client, "
+                         "worker, or a number (results are bit-identical for every choice)")
     ap.add_argument("--caps", choices=sorted(CAPS), default="default",
                     help="candidate caps: default (distance.DEFAULT_CAPS), report (the grid tops), tight (see CAPS)")
     ap.add_argument("--json", default=None, help="also write the raw results here")

@@ -25,13 +25,29 @@ horizon of `horizon_s` (frames beyond it not counted), plus a cost-to-go at the 
   progress tracked forward; "arc": Kovar's point at equal arc length; "time": a point moving at the pace), plus
   `pace_weight`·lag², lag = how far the progress falls behind min(L, s₀ + v·t), so that standing still is not a
   solution (v = `speed_m_s`);
-- goal: far from it, the path cost along the shortest turn-then-straight route (`dubins_path_xz`, turning radius as
-  above; remade when the root strays > 3 m); within max(2 reach radii, that radius), the squared distance to it;
+- goal: per frame the distance d (m) to the goal, i.e. the time-integrated distance, so that getting there soon
+  and staying there are both cheap; beyond 2 reach radii (1 m) plus `GOAL_TURN_WEIGHT`·(L − d), L the length of
+  the shortest turn-then-straight way there (`_dubins_to_point`, heading interpolated along the edge), so that
+  standing 1.5 m beside a goal that lies inside the turning circle is not cheap; at the horizon the integral over
+  the rest of the way at the pace v, L²/2v·fps. Once there the cheapest walks stay close: the tightest loops the
+  graph has, or standing (an idle clip) where the graph reaches one. Horizon 6 s, beam 64: long enough to see a
+  way into such a loop. bench/goal_hold.py (games105, walker gap 1 s, cleanup on, 36 goals 4.1–4.2 m away, 10 s):
+  all 36 come within 1 m, none leaves 1 m again, all end within 1 m; the earlier cost (a Dubins route, squared
+  distance near the goal, 3 s) left 4 of the first 18 > 1 m. The 0.5 s gap below matters: at 1 s, 6 of 18;
 - steer: heading error `heading_weight`·(1 − cos) + the speed error, per frame; at the horizon the turn still owed at
   the clips' fastest turn rate (`_turn_owed`), so that standing facing away is not the cheapest answer.
 Facing = root heading + the group's facing offset (`facing_offset`). The best complete walk is the plan; its first
 `commit_s` seconds are played before replanning (path), or it is replanned at every node with a choice (goal, steer:
 `commit_s = 0`). A node where the walker is not where the plan expected, or a new target, replans.
+
+Minimum time between transitions
+--------------------------------
+The walker's `min_transition_s` (the viewer's slider, 1 s by default) keeps random walks calm, but a controller
+that may only turn once a second follows paths poorly (a games105 arc path: mean error 1.09 m at 1 s against 0.36 m
+with no gap). So a controller in a controlled mode (path, goal, steer) lowers it: the gap that applies is
+`min(walker.min_transition_s, controller.min_transition_s)` (`transition_gap_s`; controller default 0.5 s, as
+`mg path`; `None` = the walker's gap). In random mode, and for a walker without a controller, the walker's own gap
+applies unchanged (the sweep replays exactly that walk).
 """
 
 from __future__ import annotations
@@ -49,9 +65,11 @@ from mgcore.walk import blend_weights, root_heading
 MODES = ("random", "path", "goal", "steer")
 PATH_COSTS = ("nearest", "arc", "time")
 _MODE_CODE = {"path": 0, "goal": 1, "steer": 2}
+_HORIZON_S = {"path": 3.0, "goal": 6.0, "steer": 1.5}
 DEFAULT_SPEED_M_S = 1.2
 DEFAULT_REACH_RADIUS_M = 0.5
-_GV = [0, 0.0]
+DEFAULT_MIN_TRANSITION_S = 0.5  # controlled modes: see "Minimum time between transitions"
+GOAL_TURN_WEIGHT = 0.35  # goal mode, outside 2 reach radii: the share of the turn-then-straight detour in the cost
 
 
 def _rot(h: np.ndarray, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -370,14 +388,12 @@ def _frame_cost(mode, wx, wz, arc, step, sig, tq, prm, poly_x, poly_z, poly_cum,
         if lag > 0.0:
             e += w_pace * lag * lag
         return e, sig
-    if mode == 1:  # goal, once near it: stay close (squared distance in units of the reach radius)
-        gx, gz, r = prm[1], prm[2], prm[4]
-        d2 = (wx - gx) ** 2 + (wz - gz) ** 2
-        if prm[5] == 1.0:
-            return math.sqrt(d2), sig
-        if prm[5] == 2.0:
-            return d2, sig
-        return d2 / max(r * r, 1e-4), sig
+    if mode == 1:  # goal: the distance to it (summed: the time-integrated distance), plus, outside the hold
+        # radius, a share of the detour the turn there takes (a goal inside the turning circle is not near)
+        d = math.sqrt((wx - prm[1]) ** 2 + (wz - prm[2]) ** 2)
+        if d > prm[5] and prm[3] > 0.0:
+            return d + prm[3] * (_dubins_to_point(wx, wz, facing_h, prm[1], prm[2], prm[6]) - d), sig
+        return d, sig
     # steer: face along d and move at the speed asked for
     ux, uz, w_head = prm[3], prm[4], prm[5]
     e = ((step * prm[7] - v) / max(v, 0.3)) ** 2
@@ -430,17 +446,9 @@ def _terminal_cost(mode, x, z, facing_h, sig, prm, poly_x, poly_z, poly_cum, fps
     away from the path's next stretch pays for the turn it still owes)."""
     if mode == 2:  # steer: the turn still owed towards the desired direction, at the graph's fastest turn rate
         return _turn_owed(facing_h, prm[3], prm[4], prm[5], prm[6], fps)
-    if mode == 1:  # goal: the frames still needed to get there (Dubins, at the pace)
-        d = math.sqrt((prm[1] - x) ** 2 + (prm[2] - z) ** 2)
-        if prm[5] > 0.0:
-            ln = max(0.0, _dubins_to_point(x, z, facing_h, prm[1], prm[2], prm[6]) - prm[7])
-            v = max(prm[0], 0.1)
-            if prm[5] == 1.0:
-                return ln * ln / (2.0 * v) * fps
-            return ln * ln * ln / (3.0 * v) * fps
-        if d <= prm[4]:
-            return 0.0
-        return max(0.0, _dubins_to_point(x, z, facing_h, prm[1], prm[2], prm[6]) - prm[4]) / max(prm[0], 0.1) * fps
+    if mode == 1:  # goal: the distance summed over the frames still needed to get there (Dubins, at the pace)
+        ln = _dubins_to_point(x, z, facing_h, prm[1], prm[2], prm[6])
+        return ln * ln / (2.0 * max(prm[0], 0.1)) * fps
     if prm[5] <= 0.0:
         return 0.0
     v, t_ext = prm[0], prm[5]
@@ -528,8 +536,11 @@ def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, sa
                     arc += step
                     lx, lz = wx, wz
                     if t < horizon:
+                        fh = st_h[s] + facing
+                        if mode == 1:  # goal: the heading along the edge (its Dubins cost-to-go needs it)
+                            fh += dh[e] * (k - samp_ptr[e]) / frames[e]
                         fc, sig = _frame_cost(mode, wx, wz, arc, step, sig, t / fps, prm, poly_x, poly_z,
-                                              poly_cum, st_h[s] + facing)
+                                              poly_cum, fh)
                         cost += fc
                     t += 1
                 evaluated += 1
@@ -593,7 +604,7 @@ def _warm_up(tab: EdgeTables) -> None:
         return
     out = np.empty(3, np.int64)
     one = np.zeros(2)
-    for mode, prm in ((0, np.array([1.0, 0.0, 1.0, 1.0, 0.0, 0.0])), (1, np.array([1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 1.0, 0.0])),
+    for mode, prm in ((0, np.array([1.0, 0.0, 1.0, 1.0, 0.0, 0.0])), (1, np.array([1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 1.0])),
                       (2, np.array([1.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, tab.fps]))):
         _beam_search(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh, tab.samp_ptr,
                      tab.samp_x, tab.samp_z, tab.seg_out, 0, 0.0, 0.0, 0.0, 0, 0, 2, tab.fps, 1, 0.0, mode, prm,
@@ -619,20 +630,29 @@ def rollout_xz(tab: EdgeTables, edges: np.ndarray, x: float, z: float, h: float)
 # ---- the controller -------------------------------------------------------------------------------------------
 
 class Controller:
-    """Chooses the walker's edges for one of MODES; see the module docstring and make_controller."""
+    """Chooses the walker's edges for one of MODES; see the module docstring and make_controller.
+
+    Minimum time between transitions: in path, goal and steer mode the walker applies `transition_gap_s(its own
+    min_transition_s)` = min(walker's, `self.min_transition_s`) (default 0.5 s; None: the walker's), so that a
+    controller can turn although random walks keep the calmer 1 s default; in random mode the walker's own gap.
+    `min_transition_s` is a plain settable attribute, effective at the walker's next node."""
 
     def __init__(self, graph, mode: str = "random", *, speed_m_s: float = DEFAULT_SPEED_M_S,
                  reach_radius_m: float = DEFAULT_REACH_RADIUS_M, horizon_s: float | None = None,
-                 commit_s: float | None = None, beam: int = 32, pace_weight: float = 2.0,
+                 commit_s: float | None = None, beam: int | None = None, pace_weight: float = 2.0,
                  heading_weight: float = 2.0, path_cost: str = "nearest", lookahead_s: float = 0.0,
-                 turn_radius_m: float | None = None, **target):
+                 turn_radius_m: float | None = None,
+                 min_transition_s: float | None = DEFAULT_MIN_TRANSITION_S, **target):
         if mode not in MODES:
             raise ValueError(f"controller mode must be one of {MODES}, got {mode!r}")
         for name, v in (("speed_m_s", speed_m_s), ("reach_radius_m", reach_radius_m)):
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v}")
-        if not (isinstance(beam, int) and beam >= 1):
+        if beam is not None and not (isinstance(beam, int) and beam >= 1):
             raise ValueError(f"beam must be an int >= 1, got {beam}")
+        if min_transition_s is not None and not (np.isfinite(min_transition_s) and min_transition_s >= 0):
+            raise ValueError(f"min_transition_s must be a finite number >= 0 or None, got {min_transition_s}")
+        self.min_transition_s = None if min_transition_s is None else float(min_transition_s)
         if path_cost not in PATH_COSTS:
             raise ValueError(f"path_cost must be one of {PATH_COSTS}, got {path_cost!r}")
         self.path_cost = path_cost
@@ -651,8 +671,6 @@ class Controller:
         self._path = None
         self._cum = None
         self._goal = None
-        self._gpath = self._gcum = None  # goal mode: the route planned to the goal, progress and deviation
-        self._gs = self._gdev = 0.0
         self._dir = None
         self._reset_plan()
         self._s_track = 0.0
@@ -693,7 +711,6 @@ class Controller:
         if g.shape[0] != 2:
             raise ValueError(f"goal_xz must be [x, z], got {g.shape[0]} numbers")
         self.mode, self._goal = "goal", g
-        self._gpath = None
         self.reached = False
         self._new_target()
 
@@ -714,6 +731,14 @@ class Controller:
         self.mode = "random"
         self.reached = False
         self._new_target()
+
+    def transition_gap_s(self, walker_min_transition_s: float) -> float:
+        """The minimum time between transitions (s) the walker applies with this controller: its own gap in random
+        mode or with `min_transition_s` None, else the smaller of the two (see the class docstring)."""
+        w = float(walker_min_transition_s)
+        if self.mode == "random" or self.min_transition_s is None:
+            return w
+        return min(w, self.min_transition_s)
 
     def on_graph_swap(self, graph) -> None:
         """The graph changed (the viewer rebuilt it): drop the plan; tables for it are built at the next decision."""
@@ -829,10 +854,6 @@ class Controller:
         elif self.mode == "goal":
             self.path_error_m = float(np.linalg.norm(root - self._goal))
             self.reached = self.path_error_m <= self.reach_radius_m
-            if self._gpath is not None:
-                s, _ = project_on_polyline(root, self._gpath, self._gcum, self._gs - 0.5, self._gs + 2.0)
-                self._gs = max(self._gs, s)
-                self._gdev = float(distance_to_polyline(root[None], self._gpath)[0])
         else:
             self.path_error_m = float("nan")
 
@@ -848,7 +869,8 @@ class Controller:
     def _replan(self, tab: EdgeTables, d) -> None:
         fps = tab.fps
         mode = _MODE_CODE[self.mode]
-        horizon_s = self._horizon_s if self._horizon_s is not None else (1.5 if self.mode == "steer" else 3.0)
+        horizon_s = self._horizon_s if self._horizon_s is not None else _HORIZON_S[self.mode]
+        beam = self.beam if self.beam is not None else (64 if self.mode == "goal" else 32)
         commit_s = self._commit_s if self._commit_s is not None else (0.3 if self.mode == "path" else 0.0)
         horizon = max(1, int(round(horizon_s * fps)))
         v = self.speed_m_s
@@ -858,30 +880,15 @@ class Controller:
             prm = np.array([v, self._s_track, float(self._cum[-1]), self.pace_weight,
                             float(PATH_COSTS.index(self.path_cost)), self.lookahead_s])
             poly_x, poly_z, poly_cum = self._path[:, 0].copy(), self._path[:, 1].copy(), self._cum
-        elif self.mode == "goal":  # follow the shortest turn-then-straight route there (remade when left)
-            here = np.array([d.x_m, d.z_m])
-            far = float(np.linalg.norm(here - self._goal)) > max(2.0 * self.reach_radius_m, tab.turn_radius_m)
-            if _GV[0] > 0:
-                far = False
-            if far and (self._gpath is None or self._gdev > 3.0 or self._gs >= self._gcum[-1] - 0.3):
-                self._gpath = dubins_path_xz(d.x_m, d.z_m, d.heading_rad + tab.facing, self._goal,
-                                             tab.turn_radius_m)
-                self._gcum = polyline_arclength(self._gpath)
-                self._gs, self._gdev = 0.0, 0.0
-            if not far or self._gpath is None:  # there: stay within the reach radius (minimum time outside it)
-                d0 = float(np.linalg.norm(here - self._goal))
-                prm = np.array([v, self._goal[0], self._goal[1], d0, self.reach_radius_m, float(_GV[0]),
-                                tab.turn_radius_m, _GV[1]])
-            else:
-                mode = 0
-                prm = np.array([v, self._gs, float(self._gcum[-1]), self.pace_weight, 0.0, 0.0])
-                poly_x, poly_z, poly_cum = self._gpath[:, 0].copy(), self._gpath[:, 1].copy(), self._gcum
+        elif self.mode == "goal":  # the time-integrated distance to the goal (module docstring)
+            prm = np.array([v, self._goal[0], self._goal[1], GOAL_TURN_WEIGHT, self.reach_radius_m,
+                            2.0 * self.reach_radius_m, tab.turn_radius_m])
         else:
             prm = np.array([v, d.x_m, d.z_m, self._dir[0], self._dir[1], self.heading_weight, omega, fps])
         out = np.empty(horizon + 1, np.int64)
         n, _ = _beam_search(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh,
                             tab.samp_ptr, tab.samp_x, tab.samp_z, tab.seg_out, int(d.node), d.x_m, d.z_m,
-                            d.heading_rad, int(d.since), int(d.min_frames), horizon, fps, self.beam, tab.facing,
+                            d.heading_rad, int(d.since), int(d.min_frames), horizon, fps, beam, tab.facing,
                             mode, prm, poly_x, poly_z, poly_cum, out)
         self._plans += 1
         if n == 0:
@@ -923,9 +930,11 @@ def _points(value, name: str) -> np.ndarray:
 def make_controller(mode: str, graph, **params) -> Controller:
     """A controller for `mode` on `graph`: "random" (no params), "path" (path_xz [P, 2] m), "goal" (goal_xz [2]),
     "steer" (direction_xz [2], speed_m_s). Optional: speed_m_s (pace, default 1.2 m/s), reach_radius_m (0.5 m),
-    horizon_s (path and goal 3 s, steer 1.5 s), commit_s (path 0.3 s; goal/steer 0: replan at every node with a
-    choice), beam (32), pace_weight (2), heading_weight (2), path_cost ("nearest" | "arc" | "time"), turn_radius_m
-    (None: `turning_radius_m(graph.group)`), lookahead_s (path: a heading cost-to-go over this many seconds; 0 off)."""
+    horizon_s (path 3 s, goal 6 s, steer 1.5 s), commit_s (path 0.3 s; goal/steer 0: replan at every node with a
+    choice), beam (goal 64, else 32), min_transition_s (0.5 s: the walker's gap is lowered to it in path/goal/steer
+    mode; None keeps the walker's), pace_weight (2), heading_weight (2), path_cost ("nearest" | "arc" | "time"),
+    turn_radius_m (None: `turning_radius_m(graph.group)`), lookahead_s (path: a heading cost-to-go over this many
+    seconds; 0 off)."""
     return Controller(graph, mode, **params)
 
 

@@ -551,10 +551,32 @@ def _minima_row(du, dc, dd, mu, mc, md, up, dn, left, right, keep, cap_d, c_lo, 
     return found
 
 
+@nb.njit(cache=True, error_model="numpy")
+def _row_values(s, colc, rd, rm, ax, az, qa, inv_k, pa, la, inv_km, rv, cap_lin, cap_ang, cap_m):  # pragma: no cover
+    """D and m of one row from its sums `s` into the ring rows rd, rm (offset by one: the NaN padding), m carrying
+    the momentum caps in its sign. A function of its own (not inlined at numba IR level): inside the streaming
+    kernel LLVM left this loop scalar (its many arrays defeat the alias checks); here it vectorises, square roots
+    and divisions included (measured: 52 -> 28-34 ns of CPU per pair on a 2048² tile, the same floats)."""
+    n_cols = s.shape[1]
+    ten = np.float32(MOMENTUM_LIN_UNIT)
+    one5 = np.float32(MOMENTUM_ANG_UNIT)
+    nan32 = np.float32(np.nan)
+    for c in range(n_cols):
+        tot, sc, ss, cs, sn = _align(s[0, c], s[1, c], s[2, c], ax, az, qa, colc[0, c], colc[1, c], colc[2, c],
+                                     inv_k)
+        lin = np.float32(_rms(pa, colc[3, c], s[3, c], s[4, c], s[5, c], cs, sn, inv_km))
+        ang = np.float32(_rms(la, colc[4, c], s[6, c], s[7, c], s[8, c], cs, sn, inv_km))
+        m = lin / ten + ang / one5
+        ok = rv & (colc[5, c] > 0.0)
+        caps_ok = (lin <= cap_lin) & (ang <= cap_ang) & (m <= cap_m)
+        rd[c + 1] = np.float32(max(tot, 0.0) * inv_k) if ok else nan32
+        rm[c + 1] = (m if caps_ok else -m) if ok else nan32
+
+
 @nb.njit(nogil=True, cache=True, error_model="numpy")
 def _candidate_rows(gxz, gs, gy, a_sx, a_sz, a_self, b_sx, b_sz, b_self, row_ok, col_ok, va, vb, va_self, vb_self,
                     k, km, mx, mz, row_clip, col_clip, row_frame, col_frame, caps, o0, o1, c_lo, c_hi,
-                    out_idx, out_val, counts, symmetric):  # pragma: no cover
+                    out_idx, out_val, counts, symmetric, colc, sums, ring, flags):  # pragma: no cover
     """The streaming candidate pass over one row chunk of a computed block (local indices).
 
     Computes rows max(o0−1, 0)..min(o1+1, R) − 1 (the chunk's owned rows o0..o1−1 and their halo), keeping D and m in
@@ -565,44 +587,31 @@ def _candidate_rows(gxz, gs, gy, a_sx, a_sz, a_self, b_sx, b_sz, b_self, row_ok,
     θ by one atan2); counts[kind] is set to n. km = 1 is the endpoint pairing (the
     vector "sums" are then the single products of the A window's first and the B window's last frame).
     `symmetric` (corresponding pairing, see `is_symmetric`): only cells with j − i ≥ k − 1 are tested (the caller
-    adds the mirrors, `with_mirrors`)."""
+    adds the mirrors, `with_mirrors`).
+
+    The caller passes every buffer (`_candidate_scratch`; allocating inside would compile numba's np.empty /
+    np.zeros / np.full specialisations on a fresh cache, ~0.4 s): `colc` [6, C] the per-column inputs b_sx, b_sz,
+    qb = b_self − (b_sx² + b_sz²)/k, vb_self of p and L, col_ok as 0/1 (one array: one base pointer for LLVM's
+    alias checks, so the row loop vectorises); `sums` [2, 3 + 3·STREAM_VECTORS, C] float64 scratch; `ring`
+    [2, 3, C + 2] float32 all NaN (the D and m rows, NaN-padded); `flags` [5, C] bool: scratch masks of D and m,
+    keep, and left/right (column c∓1 exists and is in c's clip)."""
     n_rows = gxz.shape[0] - k + 1
-    n_cols = gxz.shape[1] - k + 1
     rs = max(o0 - 1, 0)
     re = min(o1 + 1, n_rows)
-    nsum = 3 + 3 * STREAM_VECTORS
-    s = np.empty((nsum, n_cols))
-    o = np.empty((nsum, n_cols))
-    nan32 = np.float32(np.nan)
-    ring_d = np.full((3, n_cols + 2), nan32)
-    ring_m = np.full((3, n_cols + 2), nan32)
-    mask_d = np.zeros(n_cols, np.bool_)
-    mask_m = np.zeros(n_cols, np.bool_)
-    keep = np.zeros(n_cols, np.bool_)
-    left = np.zeros(n_cols, np.bool_)  # column c−1 exists and is in c's clip
-    right = np.zeros(n_cols, np.bool_)
-    for c in range(1, n_cols):
-        left[c] = col_clip[c - 1] == col_clip[c]
-        right[c - 1] = left[c]
+    s = sums[0]
+    o = sums[1]
+    ring_d = ring[0]
+    ring_m = ring[1]
+    mask_d = flags[0]
+    mask_m = flags[1]
+    keep = flags[2]
+    left = flags[3]
+    right = flags[4]
     inv_k = 1.0 / k
     inv_km = 1.0 / km
-    qb = np.empty(n_cols)
-    for c in range(n_cols):
-        qb[c] = b_self[c] - (b_sx[c] * b_sx[c] + b_sz[c] * b_sz[c]) * inv_k
     cap_lin = caps[1]
     cap_ang = caps[2]
     cap_m = caps[3]
-    ten = np.float32(MOMENTUM_LIN_UNIT)
-    one5 = np.float32(MOMENTUM_ANG_UNIT)
-    # Per-column inputs of the row loop in one array: one base pointer for LLVM's alias checks, so it vectorises.
-    colc = np.empty((6, n_cols))
-    for c in range(n_cols):
-        colc[0, c] = b_sx[c]
-        colc[1, c] = b_sz[c]
-        colc[2, c] = qb[c]
-        colc[3, c] = vb_self[0, c]
-        colc[4, c] = vb_self[1, c]
-        colc[5, c] = 1.0 if col_ok[c] else 0.0
     n_d = 0
     n_m = 0
     for r in range(rs, re + 1):
@@ -618,20 +627,8 @@ def _candidate_rows(gxz, gs, gy, a_sx, a_sz, a_self, b_sx, b_sz, b_self, row_ok,
             else:
                 s, o = o, s
                 _slide_sums(s, o, r, gxz, gs, gy, va, vb, STREAM_VECTORS, k, km)
-            # One straight loop per pairing over the row, no calls, only selects: LLVM vectorises it (fusing it
-            # with the sliding above would write 12 arrays in one loop, too many for its alias checks).
-            pa = va_self[0, r]
-            la = va_self[1, r]
-            for c in range(n_cols):
-                tot, sc, ss, cs, sn = _align(s[0, c], s[1, c], s[2, c], ax, az, qa, colc[0, c], colc[1, c],
-                                             colc[2, c], inv_k)
-                lin = np.float32(_rms(pa, colc[3, c], s[3, c], s[4, c], s[5, c], cs, sn, inv_km))
-                ang = np.float32(_rms(la, colc[4, c], s[6, c], s[7, c], s[8, c], cs, sn, inv_km))
-                m = lin / ten + ang / one5
-                ok = rv & (colc[5, c] > 0.0)
-                caps_ok = (lin <= cap_lin) & (ang <= cap_ang) & (m <= cap_m)
-                rd[c + 1] = np.float32(max(tot, 0.0) * inv_k) if ok else nan32
-                rm[c + 1] = (m if caps_ok else -m) if ok else nan32
+            _row_values(s, colc, rd, rm, ax, az, qa, inv_k, va_self[0, r], va_self[1, r], inv_km, rv, cap_lin,
+                        cap_ang, cap_m)
         rc = r - 1  # the row whose neighbourhood is now complete
         if rc < o0 or rc >= o1 or rc < rs:
             continue
@@ -658,7 +655,7 @@ def _candidate_rows(gxz, gs, gy, a_sx, a_sz, a_self, b_sx, b_sz, b_self, row_ok,
                 continue
             bx = b_sx[c]
             bz = b_sz[c]
-            tot, sc, ss, cs, sn = _align(t[0, c], t[1, c], t[2, c], ax, az, qa, bx, bz, qb[c], inv_k)
+            tot, sc, ss, cs, sn = _align(t[0, c], t[1, c], t[2, c], ax, az, qa, bx, bz, colc[2, c], inv_k)
             x0 = (ax - bx * cs - bz * sn) * inv_k + mx - (cs * mx + sn * mz)
             z0 = (az + bx * sn - bz * cs) * inv_k + mz - (cs * mz - sn * mx)
             lin = _rms(va_self[0, rc], colc[3, c], t[3, c], t[4, c], t[5, c], cs, sn, inv_km)
@@ -993,6 +990,30 @@ def is_symmetric(inp: KernelInputs) -> bool:
     return inp.vec_window == inp.window
 
 
+def _column_inputs(inp: KernelInputs, cols: tuple[int, int], col_clip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The streaming pass's per-column inputs of computed columns `cols`: `colc` [6, C] (see `_candidate_rows`; qb
+    in the kernel's operation order, so the same floats) and [2, C] bool left/right clip neighbours."""
+    j0, j1 = cols
+    bsx, bsz = inp.b_sx[j0:j1], inp.b_sz[j0:j1]
+    qb = inp.b_self[j0:j1] - (bsx * bsx + bsz * bsz) * (1.0 / inp.window)
+    colc = np.ascontiguousarray(np.stack([bsx, bsz, qb, inp.vb_self[0, j0:j1], inp.vb_self[1, j0:j1],
+                                          inp.col_valid[j0:j1].astype(np.float64)]))
+    side = np.zeros((2, j1 - j0), np.bool_)
+    side[0, 1:] = col_clip[1:] == col_clip[:-1]  # left: column c−1 is in c's clip
+    side[1, :-1] = side[0, 1:]  # right
+    return colc, side
+
+
+def _candidate_scratch(side: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One chunk's scratch buffers for `_candidate_rows`: sums, the NaN ring, flags (left/right from `side`)."""
+    n_cols = side.shape[1]
+    sums = np.empty((2, 3 + 3 * STREAM_VECTORS, n_cols))
+    ring = np.full((2, 3, n_cols + 2), np.nan, np.float32)
+    flags = np.zeros((5, n_cols), np.bool_)
+    flags[3:] = side
+    return sums, ring, flags
+
+
 def block_candidates(inp: KernelInputs, rows: tuple[int, int], cols: tuple[int, int],
                      caps: dict[str, float] | None = None, workspace: Workspace | None = None,
                      ) -> dict[str, CandidateTable]:
@@ -1034,6 +1055,7 @@ def block_candidates(inp: KernelInputs, rows: tuple[int, int], cols: tuple[int, 
     first = [max(c0 - 1, 0) for c0, _ in chunks]  # each chunk computes its owned rows and a one-row halo
     bc = slice(hc[0], hc[1] + k - 1)
     b_xz_t, b_zx_t, b_y_t = inp.b_xz[bc].T, inp.b_zx[bc].T, inp.b_y[bc].T
+    colc, side = _column_inputs(inp, hc, cclip)
 
     def run(n):
         """One chunk on a worker thread: its own Gram rows (single-threaded BLAS), then the streaming pass."""
@@ -1048,7 +1070,7 @@ def block_candidates(inp: KernelInputs, rows: tuple[int, int], cols: tuple[int, 
         args = _block_args(inp, (g0, g1), hc, grams)
         s0, s1 = offsets[n], offsets[n + 1]
         _candidate_rows(*args, rclip[r0:r1], cclip, rframe[r0:r1], cframe, capv, c0 - r0, c1 - r0, lo_c, hi_c,
-                        idx[s0:s1], val[s0:s1], counts[n], symmetric)
+                        idx[s0:s1], val[s0:s1], counts[n], symmetric, colc, *_candidate_scratch(side))
 
     try:
         workspace.map(run, list(range(len(chunks))))

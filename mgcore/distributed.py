@@ -15,6 +15,7 @@ this module never imports the GPU module (nor it this one).
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -49,9 +50,10 @@ def parse_scheduler(spec: str) -> tuple[str, int | str]:
 def dask_client(scheduler: str, *, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S) -> Iterator:
     """A `distributed.Client` for `scheduler` (see `parse_scheduler`), closed on exit.
 
-    "local:N" starts a LocalCluster of N single-threaded worker processes (numba parallelises inside each task) and
-    shuts it down afterwards; an address connects to an existing scheduler, or raises SchedulerError naming it when
-    it does not answer within `timeout_s`.
+    "local:N" starts a LocalCluster of N single-threaded worker processes (each task runs `threads_per_task`
+    numba threads, so N workers share the cores without oversubscribing them) and shuts it down afterwards; an
+    address connects to an existing scheduler, or raises SchedulerError naming it when it does not answer within
+    `timeout_s`.
     """
     from distributed import Client, LocalCluster
 
@@ -87,6 +89,38 @@ def group_tasks(tiles: list, task_pairs: int = TARGET_TASK_PAIRS) -> list[list]:
     return tasks
 
 
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def threads_per_task(workers: dict, cpus: dict) -> dict[str, int]:
+    """Numba threads for a task on each worker: the cores of its host shared by all worker threads on that host
+    (`workers`: the scheduler's {address: {"host", "nthreads"}}, `cpus`: {address: `usable_cpus()`}), at least 1.
+    `local:2` on 2 cores gives 1 per task (2 tasks in flight, 2 threads); one `dask worker --nthreads 1` per 16-core
+    host gives 16."""
+    per_host: dict[str, int] = {}
+    for info in workers.values():
+        per_host[info["host"]] = per_host.get(info["host"], 0) + int(info.get("nthreads", 1) or 1)
+    return {addr: max(1, int(cpus.get(addr) or 1) // max(1, per_host[info["host"]])) for addr, info in workers.items()}
+
+
+def task_threads(threads) -> int | None:
+    """The numba thread count of a task: an int, None (the worker's own), or this worker's entry of a
+    `threads_per_task` map."""
+    if not isinstance(threads, dict):
+        return threads
+    from distributed import get_worker
+
+    try:
+        return threads.get(get_worker().address, 1)
+    except ValueError:  # not on a worker (called directly)
+        return 1
+
+
 @contextmanager
 def _numba_threads(threads: int | None):
     """Run with `threads` numba threads (clamped to what this process allows), restoring the previous count."""
@@ -115,7 +149,7 @@ def run_tiles(inp, tiles: list, *, caps: dict[str, float], threads: int | None,
     """
     from mgcore.distance import Workspace, block_candidates
 
-    with _numba_threads(threads):
+    with _numba_threads(task_threads(threads)):
         if kernel_factory is None:
             workspace = Workspace(inp.window)  # one set of buffers and threads per task, as in build_from_arrays
 
@@ -174,13 +208,15 @@ def build_from_arrays_distributed(positions_m, weights, clip_ranges, window: int
                                   progress: Callable[[int, int], None] | None = None, block: int | None = None,
                                   kernel_factory: Callable | None = None, worker_check: Callable | None = None,
                                   retries: int = DEFAULT_RETRIES, task_pairs: int = TARGET_TASK_PAIRS,
-                                  threads: int | str | None = "client", before_tile: Callable | None = None):
+                                  threads: int | str | dict | None = "auto", before_tile: Callable | None = None):
     """`distance.build_from_arrays` with the tiles computed on the workers of the dask `client`.
 
     The tiles come from `tiling.plan_tiles` with the same `max_memory_bytes` and `block`, and their candidates go
     through the same `distance.CandidateAccumulator` in plan order, so every float and every budget cut equals the
-    single-process build's. `threads` is the numba thread count each task runs with: "client" (default) this
-    process's count, None the workers' own; results do not depend on it (the row chunks are fixed by the plan).
+    single-process build's. `threads` is the numba thread count each task runs with: "auto" (default,
+    `threads_per_task`: a host's cores shared by its worker threads, so `local:N` on N cores runs one thread per task
+    instead of N × numba's count), an int, "client" this process's count, None the workers' own; results do not
+    depend on it (the row chunks are fixed by the plan).
     `kernel_factory` / `worker_check`: another tile kernel and a per-worker check (see `run_tiles`,
     `prepare_worker`). `retries` is passed to every `client.submit`. `progress(pairs_done, pairs_total)` is called
     as tasks are merged, in order.
@@ -203,6 +239,8 @@ def build_from_arrays_distributed(positions_m, weights, clip_ranges, window: int
     plan = tiling.plan_tiles(n, inp.window, max_memory_bytes, block, symmetric=is_symmetric(inp))
     if threads == "client":
         threads = nb.get_num_threads()
+    elif threads == "auto":
+        threads = threads_per_task(workers, client.run(usable_cpus))
     acc = CandidateAccumulator.for_plan(inp, caps, plan)
     tasks = group_tasks(list(plan.tiles), task_pairs)
     task_pairs_done = [sum(t.n_pairs for t in task) for task in tasks]

@@ -589,9 +589,11 @@ def experiment_markdown(analyses: dict[str, Analysis], figures: dict[str, dict[s
               "skate of the walks, at equal coverage (the share of frames a walk can play) — on fine grids at "
               "quantiles of each metric's own candidates, with a **random filter of equal strength** as the control "
               "(the same number of candidates as each hybrid graph, chosen at random).",
-              "- **The motion**: foot skate (MANN, METHOD.md §7: toe speed weighted by 2 − 2^{h/H} below H = 2.5 cm, "
-              "floor per source clip) of every walk of every graph, exact without synthesizing a pose "
-              "(mgcore/sweep_quality.py).", ""]
+              "- **The motion**: foot skate (MANN, METHOD.md §7: toe speed weighted by 2 − 2^{h/H} below H = 2.5 cm "
+              "above the floor, the walk's own 5th percentile of toe heights, as `mg walk --json` measures a walk) "
+              "of every walk of every graph, on the raw blends, exact without synthesizing a pose "
+              "(mgcore/sweep_quality.py; equal to mgcore.quality.measure_walk on the synthesized walk within 1 %).",
+              ""]
     rows = []
     for n, r in results.items():
         i = r.info

@@ -32,7 +32,10 @@ Control
 `set_controller(c)` hands the choice at each node to a controller (mgcore.control): the walker computes the edges
 the rule above allows (the continuation alone while `since < min_frames`, else every out-edge) and calls
 `c.choose_edge(decision, allowed)` with a `Decision` (node, world root floor position and heading at the node,
-since, min_frames, the graph); the controller returns one of `allowed` (or −1: the random choice). `place(x, z,
+since, min_frames, the graph); the controller returns one of `allowed` (or −1: the random choice). A controller
+with a `transition_gap_s(min_transition_s) -> s` method sets the gap that applies while it is set (mgcore.control's
+lowers it to 0.5 s in path/goal/steer mode, keeps the walker's in random mode); `walker.min_frames` stays the
+walker's own. `place(x, z,
 heading)` puts the walk's start at a floor point and heading before the first frame. The walker stays the only thing
 that makes frames.
 
@@ -441,10 +444,11 @@ class Walker:
         ptr, order = g.out_edges()
         edges = order[ptr[node]:ptr[node + 1]]
         seg = int(g.segment_out_edge()[node])
-        forced = self._since < self.min_frames and seg >= 0  # too soon after the last blend: play on
+        min_frames = self._min_frames_now()
+        forced = self._since < min_frames and seg >= 0  # too soon after the last blend: play on
         if self._controller is not None:
             allowed = np.array([seg], dtype=edges.dtype) if forced else edges
-            e = int(self._controller.choose_edge(self._decision(node), allowed))
+            e = int(self._controller.choose_edge(self._decision(node, min_frames), allowed))
             if e >= 0:
                 if e not in allowed:
                     raise ValueError(f"the controller chose edge {e}, which is not allowed at node {node}")
@@ -462,14 +466,22 @@ class Walker:
         return int(edges[min(int(np.searchsorted(cum, self._rng.random() * cum[-1], side="right")),
                              edges.shape[0] - 1)])
 
-    def _decision(self, node: int) -> Decision:
+    def _min_frames_now(self) -> int:
+        """The minimum gap (frames) at this node: the walker's own, or the one its controller asks for
+        (`controller.transition_gap_s(min_transition_s)`, mgcore.control: lower in path/goal/steer mode)."""
+        gap = getattr(self._controller, "transition_gap_s", None)
+        if gap is None:
+            return self.min_frames
+        return int(round(float(gap(self._min_transition_s)) * self._fps))
+
+    def _decision(self, node: int, min_frames: int) -> Decision:
         f = self._frame
         grp = self._group
         c, s = np.cos(self._theta), np.sin(self._theta)
         x, z = grp.root_pos_m[f, 0], grp.root_pos_m[f, 2]
         return Decision(node=node, x_m=float(c * x + s * z + self._tx), z_m=float(-s * x + c * z + self._tz),
                         heading_rad=float(self._theta + _heading(grp.local_quat[f, 0])), theta=self._theta,
-                        tx=self._tx, tz=self._tz, since=self._since, min_frames=self.min_frames, graph=self._graph,
+                        tx=self._tx, tz=self._tz, since=self._since, min_frames=min_frames, graph=self._graph,
                         index=self._emitted)
 
     def _run_chunk(self, c: int, f0: int, f1: int) -> _Chunk:

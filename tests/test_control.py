@@ -228,17 +228,65 @@ def test_controller_contract(builtin_graph):
         control.make_controller("goal", graph, goal_xz=[1, 2, 3])
 
 
-def test_controller_respects_the_minimum_time_between_transitions(builtin_graph):
-    group, graph = builtin_graph
-    w = Walker(graph, seed=1, min_transition_s=0.8)
-    w.set_controller(control.make_controller("steer", graph, direction_xz=[1.0, 0.0]))
-    w.take(600)
-    gaps = np.diff([t.frame for t in w.transitions]) - graph.window
+def _gaps(walker, graph, group, min_frames):
+    """Frames played along clips between consecutive transitions; asserts each is ≥ min_frames except where the clip
+    offered no continuation (a clip's last node forces a transition). Returns the gaps where it did."""
+    gaps = np.diff([t.frame for t in walker.transitions]) - graph.window
     seg = graph.segment_out_edge()
-    for t, gap in zip(w.transitions[1:], gaps, strict=True):
-        if gap < w.min_frames:  # only where the clip offered no continuation
-            start = group.clip_ranges[list(group.clip_names).index(t.from_clip), 0]
-            assert seg[graph.node_at(list(group.clip_names).index(t.from_clip), start + t.from_frame)] < 0
+    names = list(group.clip_names)
+    free = []
+    for t, gap in zip(walker.transitions[1:], gaps, strict=True):
+        c = names.index(t.from_clip)
+        has_continuation = seg[graph.node_at(c, group.clip_ranges[c, 0] + t.from_frame)] >= 0
+        if has_continuation:
+            assert gap >= min_frames, (gap, min_frames)
+            free.append(int(gap))
+    return free
+
+
+def test_controllers_lower_the_walkers_minimum_gap_and_random_mode_keeps_it(builtin_graph):
+    """The walker's 1 s (the viewer's default) keeps random walks calm; a controller in a controlled mode applies
+    min(walker's, its own 0.5 s), so that it can turn; min_transition_s=None and random mode keep the walker's."""
+    group, graph = builtin_graph
+    fps = float(group.fps)
+    dirs = [[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]
+
+    def steer_walk(**kw):
+        w = Walker(graph, seed=1, min_transition_s=1.0)
+        c = control.make_controller("steer", graph, direction_xz=dirs[0], **kw)
+        w.set_controller(c)
+        for i in range(4):  # a new direction every 2 s: the controller wants to turn often
+            c.set_steer(dirs[i])
+            w.take(int(2 * fps))
+        return w, c
+
+    w, c = steer_walk()
+    assert c.min_transition_s == 0.5 and c.transition_gap_s(1.0) == 0.5 and c.transition_gap_s(0.2) == 0.2
+    assert w.min_frames == 30, "the walker's own gap is unchanged"
+    free = _gaps(w, graph, group, 15)
+    assert min(free) < 30, "the controller turned sooner than the walker's 1 s would allow"
+    w, c = steer_walk(min_transition_s=None)
+    assert c.transition_gap_s(1.0) == 1.0
+    _gaps(w, graph, group, 30)
+    w, c = steer_walk(min_transition_s=0.8)
+    _gaps(w, graph, group, 24)
+    c.set_random()
+    assert c.transition_gap_s(1.0) == 1.0
+    with pytest.raises(ValueError, match="min_transition_s"):
+        control.make_controller("goal", graph, goal_xz=[0, 0], min_transition_s=-1.0)
+    # mg path asks for its --min-transition-s and gets exactly that
+    from mgcore.cli.path import follow_path
+
+    _, pw, pc, _ = follow_path(graph, np.array([[0.0, 0.0], [8.0, 0.0]]), min_transition_s=1.0)
+    assert pc.transition_gap_s(pw.min_transition_s) == 1.0
+    _gaps(pw, graph, group, 30)
+    # random mode: exactly the walker's own random walk (its gap and its draws)
+    plain = Walker(graph, seed=5, min_transition_s=1.0)
+    ctl = Walker(graph, seed=5, min_transition_s=1.0)
+    ctl.set_controller(control.make_controller("random", graph))
+    a, b = plain.take(400), ctl.take(400)
+    np.testing.assert_array_equal(a.root_pos_m, b.root_pos_m)
+    assert [t.frame for t in plain.transitions] == [t.frame for t in ctl.transitions]
 
 
 def path_walk(graph, path, **kw):
@@ -307,6 +355,26 @@ def test_goal_is_approached(builtin_graph, games105_db):
         d = np.linalg.norm(w.take(450).root_pos_m[:, [0, 2]] - goal, axis=1)
         assert d.min() <= 1.0, (rel, d.min())
         assert c.target_xz().tolist() == [goal.tolist()]
+
+
+@pytest.mark.parametrize("seed, offset", [(4, [3.0, -3.0]), (5, [4.0, 1.0]), (1, [3.0, -3.0])])
+def test_goal_is_held_once_reached(games105_db, seed, offset):
+    """As `mg record --script` with a goal 4.1–4.2 m from the start (walker gap 1 s, footskate cleanup on): once
+    within 1 m, the root stays within 1 m, and ends there after 10 s (these two drifted 1.5–1.7 m away before)."""
+    group, db = games105_db
+    graph = build_graph(db, group)
+    w = Walker(graph, seed=seed, min_transition_s=1.0, cleanup=True)
+    first = w.next_frame()
+    goal = first.root_pos_m[[0, 2]] + offset
+    c = control.make_controller("goal", graph, goal_xz=goal)
+    w.set_controller(c)
+    xz = np.concatenate([first.root_pos_m[None, [0, 2]], w.take(299).root_pos_m[:, [0, 2]]])
+    d = np.linalg.norm(xz - goal, axis=1)
+    inside = np.flatnonzero(d <= 1.0)
+    assert inside.size, f"never within 1 m (closest {d.min():.2f} m)"
+    assert d[inside[0]:].max() <= 1.05, f"left the goal after reaching it: {d[inside[0]:].max():.2f} m"
+    assert d[-1] <= 1.0
+    assert c.stats()["planning_ms_mean"] < 50.0  # generous: the 10 ms target is measured by bench/control.py
 
 
 @pytest.mark.parametrize("bad, match", [

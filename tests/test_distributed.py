@@ -23,6 +23,9 @@ from mgcore.distributed import (
     dask_client,
     group_tasks,
     parse_scheduler,
+    task_threads,
+    threads_per_task,
+    usable_cpus,
 )
 
 distributed = pytest.importorskip("distributed")
@@ -169,6 +172,18 @@ def test_distributed_and_gpu_do_not_import_each_other():
         private = [a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module == "mgcore.distance"
                    for a in n.names if a.name.startswith("_")]
         assert not private, (name, private)
+
+
+def test_threads_per_task_share_a_hosts_cores(client):
+    workers = {"a": {"host": "h1", "nthreads": 1}, "b": {"host": "h1", "nthreads": 1},
+               "c": {"host": "h2", "nthreads": 2}, "d": {"host": "h3", "nthreads": 4}}
+    assert threads_per_task(workers, {"a": 2, "b": 2, "c": 16, "d": 2}) == {"a": 1, "b": 1, "c": 8, "d": 1}
+    live = client.scheduler_info()["workers"]
+    got = threads_per_task(live, client.run(usable_cpus))
+    assert set(got) == set(live) and all(v >= 1 for v in got.values())
+    addr = next(iter(live))  # a task finds its own worker's entry
+    assert client.submit(task_threads, {addr: 7}, workers=[addr], pure=False).result() == 7
+    assert task_threads({addr: 7}) == 1 and task_threads(3) == 3  # off a worker / a plain count
 
 
 def test_parse_scheduler():

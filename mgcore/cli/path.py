@@ -118,6 +118,7 @@ def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: 
     from mgcore.walk import Walker
 
     params = dict(controller_params)
+    params.setdefault("min_transition_s", min_transition_s)  # the gap asked for here is the one applied
     if speed_m_s is not None:
         params["speed_m_s"] = float(speed_m_s)
     ctl = control.make_controller("path", graph, path_xz=path_xz, **params)
