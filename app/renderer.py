@@ -265,6 +265,10 @@ class SceneRenderer:
         depth_prog = self._mesh_programs[1]
         _set(depth_prog, "u_view_proj", gl_bytes(light_vp))
         self.capsules.draw(1)
+        # Wait for the shadow map now, while it is the only work queued: sampling it later would make a software
+        # rasteriser (Mesa llvmpipe) flush and wait in the middle of the main pass, rasterising the ground on its
+        # own and then reloading the colour and depth tiles for the rest (0.5-1 ms a frame at 1280x720).
+        ctx.finish()
 
         # Main pass.
         fbo.use()
