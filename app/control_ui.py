@@ -14,6 +14,7 @@ from imgui_bundle import imgui
 
 from app.control_actions import set_cleanup, set_control_mode, set_goal, set_min_transition, set_path, set_steer
 from app.state import CONTROL_MODES, MIN_TRANSITION_RANGE, STEER_SPEED_RANGE, AppState
+from app.widgets import YELLOW, panel, push_width_for_label, wrapped_text
 
 MODE_HINTS = {
     "random": "walks at random over the graph",
@@ -21,45 +22,43 @@ MODE_HINTS = {
     "goal": "click the ground to set a goal",
     "steer": "W A S D / arrow keys (relative to the camera) or a gamepad's left stick",
 }
-YELLOW = imgui.ImVec4(1.0, 0.85, 0.2, 1.0)
 
 
 # -- the panel -------------------------------------------------------------------------------------------------------
 def gui_control(state: AppState, viewport_w: float) -> None:
     """The Control panel, in the left column under the Graph panel (pushed down as that one grows): the middle stays
     free for the scene."""
-    from app.ui import _panel, _push_width_for_label, _text
-
     graph = state.panel_rects.get("Graph")
-    if _panel("Control", 10, graph[3] + 10 if graph else 380, state=state, below="Graph"):
+    if panel("Control", 10, graph[3] + 10 if graph else 380, state=state, below="Graph"):
         for n, mode in enumerate(CONTROL_MODES):
             if n:
                 imgui.same_line()
             if imgui.radio_button(mode, state.control_mode == mode):
                 set_control_mode(state, mode)
-        _text(MODE_HINTS[state.control_mode])
+        wrapped_text(MODE_HINTS[state.control_mode])
         mode = state.control_mode
         if mode == "goal":
             g = state.goal_xz
-            _text("goal: none yet" if g is None else f"goal: x {g[0]:.2f}  z {g[1]:.2f} m"
+            wrapped_text("goal: none yet" if g is None else f"goal: x {g[0]:.2f}  z {g[1]:.2f} m"
                   + ("   reached" if state.control_reached else ""))
             if g is not None and not math.isnan(state.path_error_m):
-                _text(f"distance to the goal: {state.path_error_m:.2f} m")
+                wrapped_text(f"distance to the goal: {state.path_error_m:.2f} m")
         elif mode == "path":
             p = state.path_xz
             if p is None:
-                _text("path: none yet")
+                wrapped_text("path: none yet")
             else:
                 length = float(np.sum(np.linalg.norm(np.diff(np.asarray(p), axis=0), axis=1)))
-                _text(f"path: {len(p)} points, {length:.1f} m" + ("   end reached" if state.control_reached else ""))
+                reached = "   end reached" if state.control_reached else ""
+                wrapped_text(f"path: {len(p)} points, {length:.1f} m{reached}")
             err = state.path_error_m
-            _text("path error: " + ("-" if math.isnan(err) else f"{err:.2f} m")
+            wrapped_text("path error: " + ("-" if math.isnan(err) else f"{err:.2f} m")
                   + ("" if math.isnan(state.path_error_mean_m) else
                      f"  (mean {state.path_error_mean_m:.2f}, max {state.path_error_max_m:.2f})"))
         elif mode == "steer":
             d = state.steer_xz
-            _text(f"direction: dx {d[0]:+.2f}  dz {d[1]:+.2f}")
-            _push_width_for_label("speed m/s")
+            wrapped_text(f"direction: dx {d[0]:+.2f}  dz {d[1]:+.2f}")
+            push_width_for_label("speed m/s")
             changed, v = imgui.slider_float("speed m/s", state.steer_speed_m_s, *STEER_SPEED_RANGE, "%.2f")
             imgui.pop_item_width()
             if changed:
@@ -71,7 +70,7 @@ def gui_control(state: AppState, viewport_w: float) -> None:
                 state.path_xz = None
             set_control_mode(state, "random")
         imgui.separator()
-        _push_width_for_label("min gap s")
+        push_width_for_label("min gap s")
         changed, v = imgui.slider_float("min gap s", state.min_transition_s, *MIN_TRANSITION_RANGE, "%.1f")
         if imgui.is_item_hovered():
             imgui.set_tooltip("minimum time between transitions (s), from the walk's next node on")
@@ -84,7 +83,7 @@ def gui_control(state: AppState, viewport_w: float) -> None:
         if changed:
             set_cleanup(state, on)
         if state.control_message:
-            _text(state.control_message, YELLOW)
+            wrapped_text(state.control_message, YELLOW)
     imgui.end()
 
 

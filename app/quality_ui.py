@@ -6,8 +6,8 @@ from __future__ import annotations
 from imgui_bundle import imgui
 
 from app.state import AppState
+from app.widgets import YELLOW, wrapped_text
 
-YELLOW = imgui.ImVec4(1.0, 0.85, 0.2, 1.0)
 # (label, key) of the continuity ratios: mean per-transition max over the source clips' p99 (1 = as in the data).
 RATIOS = (("root", "root_dv_transition_ratio"), ("COM", "com_dv_transition_ratio"),
           ("p", "lin_jump_transition_ratio"), ("L", "ang_jump_transition_ratio"))
@@ -36,10 +36,8 @@ def quality_lines(q: dict) -> list[tuple[str, bool]]:
 
 def gui_quality(state: AppState) -> None:
     """Call inside the Live panel."""
-    from app.ui import _text
-
     for text, warn in quality_lines(state.quality):
-        _text(text, YELLOW if warn else None)
+        wrapped_text(text, YELLOW if warn else None)
     if imgui.is_item_hovered():
         imgui.set_tooltip("mgcore.quality (METHOD.md §7): MANN foot skate (m/s), mean over frames and feet; jumps are "
                           "the mean per-transition max of root/COM |dv| and momentum |dp|, |dL| over the source clips' "

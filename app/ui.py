@@ -12,6 +12,7 @@ import math
 import numpy as np
 from imgui_bundle import imgui, implot
 
+from app.control_ui import gui_control
 from app.quality_ui import gui_quality
 from app.state import (
     ANG_RANGE,
@@ -25,9 +26,18 @@ from app.state import (
     SPEED_STEPS,
     AppState,
 )
+from app.widgets import (
+    RED,
+    YELLOW,
+    panel,
+    panel_width,
+    push_width_for_label,
+    remember_panel,
+    remember_rect,
+    same_line_if_fits,
+    wrapped_text,
+)
 
-PANEL_W = 340
-MIN_PANEL_W = 220   # narrow displays: two side panels share the width down to this, text wraps inside them
 KEYS_HELP = (
     ("Space", "pause / resume"),
     ("Left / Right", "step one frame back / forward (paused; they steer in steer mode)"),
@@ -43,8 +53,6 @@ KEYS_HELP = (
     ("Click", "goal mode: set the goal on the ground"),
     ("Drag", "path mode: draw the path on the ground (Ctrl + drag orbits)"),
 )
-RED = imgui.ImVec4(1.0, 0.35, 0.3, 1.0)
-YELLOW = imgui.ImVec4(1.0, 0.85, 0.2, 1.0)
 
 
 # -- callbacks shared by widgets, keys and scripts --------------------------------------------------------------------
@@ -112,78 +120,23 @@ def handle_key(state: AppState, key: str) -> None:
         state.quit_request = True
 
 
-# -- panels -------------------------------------------------------------------------------------------------------
-def panel_width() -> float:
-    """PANEL_W, or less on a narrow display so that a left and a right panel leave the middle free."""
-    return float(min(PANEL_W, max(MIN_PANEL_W, (imgui.get_io().display_size.x - 40) / 2)))
-
-
-def _panel(title: str, x: float, y: float, h: float = 0.0, state: AppState | None = None,
-           below: str | None = None) -> bool:
-    """A panel at (x, y) on first use; panel_width() wide, and with h = 0 as high as its content, every frame (the
-    content grows once the data has loaded). With `state`, its rectangle goes into state.panel_rects, and a panel
-    `below` another one is pushed down whenever that one grows over it (wrapped text makes panels taller)."""
-    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.first_use_ever)
-    if state is not None and below in state.panel_rects and title in state.panel_rects:
-        ax0, ay0, ax1, ay1 = state.panel_rects[below][:4]
-        x0, y0, x1, _ = state.panel_rects[title][:4]
-        if x0 < ax1 and ax0 < x1 and ay0 <= y0 < ay1 + 10:
-            imgui.set_next_window_pos(imgui.ImVec2(x0, ay1 + 10), imgui.Cond_.always)
-    imgui.set_next_window_size(imgui.ImVec2(panel_width(), h),
-                               imgui.Cond_.always if h == 0 else imgui.Cond_.first_use_ever)
-    expanded, _ = imgui.begin(title)
-    if state is not None:
-        _remember_panel(state, title)
-    return expanded
-
-
-def _remember_panel(state: AppState, title: str) -> None:
-    """The current window's rectangle and its ideal content size (as wide as its widest unwrapped item): layout
-    tests check that the panels stay on screen and that no text runs past a panel's edge."""
-    pos, size = imgui.get_window_pos(), imgui.get_window_size()
-    ideal = imgui.internal.get_current_window().content_size_ideal
-    state.panel_rects[title] = (pos.x, pos.y, pos.x + size.x, pos.y + size.y, ideal.x, ideal.y)
-
-
-def _push_width_for_label(label: str) -> None:
-    """Widgets as wide as leaves room for `label` to their right (the longest label of the group): on a narrow
-    panel the labels are not cut. Pair with imgui.pop_item_width()."""
-    label_w = imgui.calc_text_size(label).x + imgui.get_style().item_inner_spacing.x
-    imgui.push_item_width(max(60.0, min(imgui.calc_item_width(), imgui.get_content_region_avail().x - label_w)))
-
-
-def _text(text: str, color=None) -> None:
-    """Text wrapped at the panel's edge (never cut), optionally coloured."""
-    if color is not None:
-        imgui.push_style_color(imgui.Col_.text, color)
-    imgui.text_wrapped(text)
-    if color is not None:
-        imgui.pop_style_color()
-
-
-def _remember_rect(state: AppState, name: str) -> None:
-    """Store the bar of the last slider (without its label) so input tests can aim at it."""
-    lo = imgui.get_item_rect_min()
-    hi = imgui.get_item_rect_max()
-    state.widget_rects[name] = (lo.x, lo.y, lo.x + imgui.calc_item_width(), hi.y)
-
-
+# -- panels ---------------------------------------------------------------------------------------------------------
 def gui_data(state: AppState) -> None:
-    if _panel("Data", 10, 10, state=state):
-        _text(f"folder: {state.folder}")
-        _text(f"clips: {len(state.clip_names)}    frames: {state.n_frames}    fps: {state.fps:g}")
+    if panel("Data", 10, 10, state=state):
+        wrapped_text(f"folder: {state.folder}")
+        wrapped_text(f"clips: {len(state.clip_names)}    frames: {state.n_frames}    fps: {state.fps:g}")
         if len(state.group_ids) > 1:
             idx = state.group_ids.index(state.group_id) if state.group_id in state.group_ids else 0
             changed, idx = imgui.combo("skeleton", idx, state.group_labels)
             if changed:
                 state.group_request = state.group_ids[idx]
         else:
-            _text(f"skeleton group: {state.group_id}")
+            wrapped_text(f"skeleton group: {state.group_id}")
         scales = sorted(set(round(s, 6) for s in state.unit_scale_m))
-        _text("unit scale: " + ", ".join(f"{s:g} m/unit" for s in scales))
-        _text(f"body mass: {state.body_mass_kg:g} kg")
+        wrapped_text("unit scale: " + ", ".join(f"{s:g} m/unit" for s in scales))
+        wrapped_text(f"body mass: {state.body_mass_kg:g} kg")
         if state.load_errors:
-            _text(f"{len(state.load_errors)} files skipped", RED)
+            wrapped_text(f"{len(state.load_errors)} files skipped", RED)
             if imgui.is_item_hovered():
                 imgui.set_tooltip("\n".join(state.load_errors[:20]))
         if state.clip_names and imgui.tree_node("clip list"):
@@ -194,7 +147,7 @@ def gui_data(state: AppState) -> None:
 
 
 def gui_graph(state: AppState) -> None:
-    if _panel("Graph", 10, 190, state=state, below="Data"):
+    if panel("Graph", 10, 190, state=state, below="Data"):
         for mode in MODES:
             if imgui.radio_button(MODE_LABELS[mode], state.mode == mode):
                 set_mode(state, mode)
@@ -202,20 +155,20 @@ def gui_graph(state: AppState) -> None:
         imgui.new_line()
         uses_pc = state.mode in ("pointcloud", "hybrid")
         uses_mom = state.mode in ("momentum", "hybrid")
-        _push_width_for_label("ang (kg·m²/s)")
+        push_width_for_label("ang (kg·m²/s)")
         imgui.begin_disabled(not uses_pc)
         changed, v = imgui.slider_float("pc (m²)", state.pc, *PC_RANGE, "%.4f", imgui.SliderFlags_.logarithmic)
-        _remember_rect(state, "pc")
+        remember_rect(state, "pc")
         if changed:
             set_threshold(state, "pc", v)
         imgui.end_disabled()
         imgui.begin_disabled(not uses_mom)
         changed, v = imgui.slider_float("lin (kg·m/s)", state.lin, *LIN_RANGE, "%.1f")
-        _remember_rect(state, "lin")
+        remember_rect(state, "lin")
         if changed:
             set_threshold(state, "lin", v)
         changed, v = imgui.slider_float("ang (kg·m²/s)", state.ang, *ANG_RANGE, "%.2f")
-        _remember_rect(state, "ang")
+        remember_rect(state, "ang")
         if changed:
             set_threshold(state, "ang", v)
         imgui.end_disabled()
@@ -225,37 +178,37 @@ def gui_graph(state: AppState) -> None:
         if state.graph_building:
             imgui.text_colored(YELLOW, "rebuilding graph ...")
         if s:
-            _text(f"nodes {s.get('nodes', 0)}    edges {s.get('edges', 0)}    "
+            wrapped_text(f"nodes {s.get('nodes', 0)}    edges {s.get('edges', 0)}    "
                   f"transitions {s.get('transitions', 0)}")
-            _text(f"density {_fmt(s.get('density_report'))} (report)   "
+            wrapped_text(f"density {_fmt(s.get('density_report'))} (report)   "
                   f"{_fmt(s.get('density_directed'))} (directed)")
             if imgui.is_item_hovered():
                 imgui.set_tooltip("report: 2|E| / (|V|(|V|-1));  directed: |E| / (|V|(|V|-1)), as networkx")
             cov = s.get("coverage", float("nan"))
-            _text(f"coverage {_fmt(cov, '.1%')} of frames")
+            wrapped_text(f"coverage {_fmt(cov, '.1%')} of frames")
         if state.graph_message:
-            _text(state.graph_message, YELLOW)
+            wrapped_text(state.graph_message, YELLOW)
     imgui.end()
 
 
 def gui_live(state: AppState, viewport_w: float) -> None:
-    if _panel("Live", viewport_w - panel_width() - 10, 10, state=state):
-        _text(f"clip: {state.current_clip}   frame {state.current_frame}")
+    if panel("Live", viewport_w - panel_width() - 10, 10, state=state):
+        wrapped_text(f"clip: {state.current_clip}   frame {state.current_frame}")
         if state.blending:
             imgui.text_colored(YELLOW, "playing a transition blend")
         else:
             imgui.text("playing the clip")
-        _text(f"transitions taken: {state.n_transitions}    walk time {state.walk_time_s:.1f} s")
+        wrapped_text(f"transitions taken: {state.n_transitions}    walk time {state.walk_time_s:.1f} s")
         t = state.last_transition
         if t:
-            _text(f"last: D {t['D']:.4f} m²  lin {t['lin']:.1f}  ang {t['ang']:.2f}")
+            wrapped_text(f"last: D {t['D']:.4f} m²  lin {t['lin']:.1f}  ang {t['ang']:.2f}")
         else:
-            _text("last: none yet")
-        _text(f"average transition distance: {_fmt(state.avg_distance, '.5f')} m²")
+            wrapped_text("last: none yet")
+        wrapped_text(f"average transition distance: {_fmt(state.avg_distance, '.5f')} m²")
         gui_avg_plot(state)
         gui_quality(state)
         imgui.separator()
-        _text(f"speed x{state.speed:g}" + ("   PAUSED" if state.paused else "")
+        wrapped_text(f"speed x{state.speed:g}" + ("   PAUSED" if state.paused else "")
               + ("   follow" if state.follow else "   free camera"))
         changed, v = imgui.slider_float("speed", state.speed, *SPEED_RANGE, "x%.2f", imgui.SliderFlags_.logarithmic)
         if changed:
@@ -303,20 +256,11 @@ def gui_avg_plot(state: AppState) -> None:
         implot.end_plot()
 
 
-def _same_line_if_fits(label: str) -> None:
-    """imgui.same_line() when a checkbox or radio button labelled `label` still fits on the current row."""
-    style = imgui.get_style()
-    width = imgui.get_frame_height() + style.item_inner_spacing.x + imgui.calc_text_size(label).x
-    right = imgui.get_window_pos().x + imgui.get_window_size().x - style.window_padding.x
-    if imgui.get_item_rect_max().x + style.item_spacing.x + width <= right:
-        imgui.same_line()
-
-
 def gui_overlays(state: AppState) -> None:
     for i, (label, name) in enumerate((("COM", "show_com"), ("p, L arrows", "show_momentum"), ("trail", "show_trail"),
                                        ("transitions", "show_markers"), ("tint blends", "show_blend_tint"))):
         if i:
-            _same_line_if_fits(label)
+            same_line_if_fits(label)
         _, value = imgui.checkbox(label, getattr(state, name))
         setattr(state, name, value)
         if name == "show_blend_tint" and imgui.is_item_hovered():
@@ -326,12 +270,12 @@ def gui_overlays(state: AppState) -> None:
         imgui.set_tooltip("the distance matrix of the current clip pair, with the graph's transitions")
     imgui.text("figure:")
     for figure in FIGURES:
-        _same_line_if_fits(FIGURE_LABELS[figure])
+        same_line_if_fits(FIGURE_LABELS[figure])
         if imgui.radio_button(FIGURE_LABELS[figure], state.figure == figure):
             set_figure(state, figure)
     if state.show_momentum:
         imgui.text_colored(imgui.ImVec4(0.15, 0.85, 0.35, 1), f"p: 1 m = {1 / state.p_scale_m:g} kg·m/s")
-        _same_line_if_fits(f"L: 1 m = {1 / state.l_scale_m:g} kg·m²/s")
+        same_line_if_fits(f"L: 1 m = {1 / state.l_scale_m:g} kg·m²/s")
         imgui.text_colored(imgui.ImVec4(0.85, 0.25, 0.85, 1), f"L: 1 m = {1 / state.l_scale_m:g} kg·m²/s")
 
 
@@ -357,12 +301,12 @@ def gui_status(state: AppState, viewport_w: float, viewport_h: float) -> None:
         imgui.set_next_window_size(imgui.ImVec2(min(560, viewport_w - 20), 0))
         flags = imgui.WindowFlags_.no_title_bar | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_move
         imgui.begin("##status", None, flags)
-        _remember_panel(state, "##status")
+        remember_panel(state, "##status")
         if state.loading:
-            _text(state.load_message or "loading ...")
+            wrapped_text(state.load_message or "loading ...")
             imgui.progress_bar(state.load_progress, imgui.ImVec2(-1, 0), f"{state.load_progress:.0%}")
         if state.error_message:
-            _text(state.error_message, RED)
+            wrapped_text(state.error_message, RED)
         imgui.end()
     if state.frame_ms:
         imgui.set_next_window_pos(imgui.ImVec2(viewport_w - 10, viewport_h - 10), imgui.Cond_.always,
@@ -381,8 +325,8 @@ def gui_heatmap(state: AppState, heatmap) -> None:
         return
     values, marks_x, marks_y, title = heatmap
     y = max(10.0, min(470.0, imgui.get_io().display_size.y - 260))
-    if _panel("Distance matrix", 10, y, 250, state=state):
-        _text(title)
+    if panel("Distance matrix", 10, y, 250, state=state):
+        wrapped_text(title)
         implot.push_colormap(implot.Colormap_.viridis)
         if implot.begin_plot("##heat", imgui.ImVec2(-1, -1), implot.Flags_.no_legend):
             n_rows, n_cols = values.shape
@@ -404,8 +348,6 @@ def draw_ui(state: AppState, viewport_w: float, viewport_h: float, heatmap=None)
         gui_data(state)
         gui_graph(state)
         gui_live(state, viewport_w)
-        from app.control_ui import gui_control  # here: control_ui uses this module's panel helpers
-
         gui_control(state, viewport_w)
         gui_heatmap(state, heatmap)
     gui_help(state, viewport_w, viewport_h)

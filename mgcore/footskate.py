@@ -29,7 +29,7 @@ it, so that playing frame by frame or in bulk gives the same frames (Walker(clea
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -297,12 +297,11 @@ class Cleaner:
 
 
 def clean_frames(frames, group, params: CleanupParams = CleanupParams(), cleaner: Cleaner | None = None):
-    """A cleaned copy of a walk (mgcore.walk.WalkFrames): same frames, feet locked where planted."""
-    from mgcore.walk import WalkFrames
-
+    """A cleaned copy of a walk (mgcore.walk.WalkFrames): same frames, feet locked where planted. (A `replace` of
+    the frames, so that this module does not import the walker that uses it.)"""
     c = cleaner or Cleaner(group, params)
     root, quat, world = c.arrays(frames.root_pos_m, frames.local_quat, frames.world_pos_m)
-    return WalkFrames(root, quat, world, frames.blending, frames.clip, frames.frame)
+    return replace(frames, root_pos_m=root, local_quat=quat, world_pos_m=world)
 
 
 class StreamCleaner:
