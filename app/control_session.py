@@ -12,6 +12,7 @@ import numpy as np
 
 from app.scene import GroundFlag, GroundLine
 from app.state import AppState
+from mgcore.control import nearest_on_polyline
 
 PATH_COLOR = (0.96, 0.96, 0.96, 1.0)     # the path asked for (and the stroke being drawn)
 FOLLOWED_COLOR = (0.95, 0.85, 0.35, 1.0)  # the polyline the planner follows: the path, corners rounded
@@ -133,18 +134,6 @@ def joined_path(root_xz, path_xz) -> list[list[float]]:
     return path.tolist()
 
 
-def nearest_on_polyline(p_xz: np.ndarray, poly_xz: np.ndarray) -> np.ndarray:
-    """[2] the point of the polyline [n, 2] nearest to p (for drawing the path error), vectorised over segments."""
-    poly = np.asarray(poly_xz, float)
-    if len(poly) == 1:
-        return poly[0]
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    t = np.clip(np.einsum("ij,ij->i", p_xz - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0.0, 1.0)
-    q = a + t[:, None] * ab
-    return q[int(np.argmin(np.linalg.norm(q - p_xz, axis=1)))]
-
-
 def control_overlays(state: AppState, root_m: np.ndarray) -> tuple[list[GroundLine], list[GroundFlag]]:
     """The ground lines and flags of the control state: the stroke being drawn, the path or goal asked for, the
     controller's planned route, the path error (root to the nearest point of the path, which is marked) and the
@@ -167,7 +156,7 @@ def control_overlays(state: AppState, root_m: np.ndarray) -> tuple[list[GroundLi
         lines.append(GroundLine(np.asarray(state.followed_xz), FOLLOWED_COLOR, 0.012, 0.003))
     if mode == "path" and state.path_xz is not None and not np.isnan(state.path_error_m):
         # The path error, as a line: to the polyline the planner follows (the controller measures against it).
-        near = nearest_on_polyline(root_xz, np.asarray(state.followed_xz or state.path_xz))
+        near = nearest_on_polyline(root_xz, np.asarray(state.followed_xz or state.path_xz))[0][0]
         lines.append(GroundLine(np.stack([root_xz, near]), ERROR_COLOR, 0.02, 0.01))
         flags.append(GroundFlag(near, TARGET_COLOR, 0.06, 0.2))
     if mode == "steer":

@@ -294,23 +294,6 @@ def check_outputs(out: Path, mp4: Path | None, force: bool = False) -> None:
         check_output_dir(out, patterns, force=force, option="--out")
     except ValidationError as exc:
         raise RecordError(str(exc)) from None
-    probe_writable(out, "--out")
-    if mp4 is not None:
-        probe_writable(mp4, "--mp4")
-
-
-def probe_writable(path: Path, option: str) -> None:
-    """RecordError unless a temp folder can be made beside `path` (in its nearest existing folder): permission bits
-    do not tell everything (root, read-only mounts), so try it, before any work."""
-    import tempfile
-
-    parent = Path(path).absolute().parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    try:
-        Path(tempfile.mkdtemp(prefix=".mg-probe-", dir=parent)).rmdir()
-    except OSError as exc:
-        raise RecordError(f"{option} {path}: cannot write in {parent} ({exc.strerror or exc})") from None
 
 
 def _inside(path: Path, folder: Path) -> bool:

@@ -298,19 +298,33 @@ def polyline_arclength(path_xz: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(seg)])
 
 
-def distance_to_polyline(points_xz: np.ndarray, path_xz: np.ndarray) -> np.ndarray:
-    """`[N]` distance (m) of each floor point `[N, 2]` to the polyline `[P, 2]` (nearest point on any segment)."""
+def nearest_on_polyline(points_xz: np.ndarray, path_xz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest point `[N, 2]` of the polyline `[P, 2]` to each floor point `[N, 2]` (or one `[2]`), and its
+    distance `[N]` (m). A one-point polyline is that point."""
     p = np.asarray(points_xz, dtype=np.float64).reshape(-1, 2)
-    a, b = path_xz[:-1], path_xz[1:]
+    path = np.asarray(path_xz, dtype=np.float64).reshape(-1, 2)
+    if len(path) == 1:
+        path = np.concatenate([path, path])
+    a, b = path[:-1], path[1:]
     ab = b - a
     den = np.maximum(np.sum(ab * ab, axis=1), 1e-18)
-    out = np.full(p.shape[0], np.inf)
+    near = np.empty_like(p)
+    dist = np.empty(p.shape[0])
     for lo in range(0, p.shape[0], 4096):  # chunks bound the [n, P] temporaries
         q = p[lo:lo + 4096, None, :]
         t = np.clip(np.sum((q - a) * ab, axis=2) / den, 0.0, 1.0)
-        d = np.linalg.norm(q - (a + t[..., None] * ab), axis=2)
-        out[lo:lo + 4096] = d.min(axis=1)
-    return out
+        on = a + t[..., None] * ab  # [n, P-1, 2] nearest point of each segment
+        d = np.linalg.norm(q - on, axis=2)
+        k = d.argmin(axis=1)
+        rows = np.arange(len(k))
+        near[lo:lo + 4096] = on[rows, k]
+        dist[lo:lo + 4096] = d[rows, k]
+    return near, dist
+
+
+def distance_to_polyline(points_xz: np.ndarray, path_xz: np.ndarray) -> np.ndarray:
+    """`[N]` distance (m) of each floor point `[N, 2]` to the polyline `[P, 2]` (nearest point on any segment)."""
+    return nearest_on_polyline(points_xz, path_xz)[1]
 
 
 def project_on_polyline(point_xz, path_xz: np.ndarray, cum: np.ndarray, s_lo: float, s_hi: float

@@ -11,6 +11,7 @@ from __future__ import annotations
 import fnmatch
 import math
 import os
+import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -334,6 +335,11 @@ def _check_writable_parent(path: Path, option: str) -> None:
         raise ValidationError(f"{option} {path}: {parent} is a file, not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ValidationError(f"{option} {path}: cannot write in {parent} (permission denied)")
+    # Permission bits do not tell everything (root, read-only mounts): make and remove a temp folder there.
+    try:
+        Path(tempfile.mkdtemp(prefix=".mg-probe-", dir=parent)).rmdir()
+    except OSError as exc:
+        raise ValidationError(f"{option} {path}: cannot write in {parent} ({exc.strerror or exc})") from None
 
 
 def check_output_file(path, kind: str, *, force: bool = False, option: str = "output") -> Path:

@@ -73,6 +73,22 @@ def test_edge_tables_reproduce_the_walkers_root_path_exactly(periodic_graph, bui
             np.testing.assert_allclose(pts[starts[i]], [di.x_m, di.z_m], atol=1e-9)
 
 
+def test_nearest_point_on_a_polyline():
+    def nearest(p, poly):
+        return control.nearest_on_polyline(p, poly)[0][0]
+
+    poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]])
+    np.testing.assert_allclose(nearest(np.array([1.0, 2.0]), poly), [1.0, 0.0])
+    np.testing.assert_allclose(nearest(np.array([5.0, 3.0]), poly), [4.0, 3.0])
+    np.testing.assert_allclose(nearest(np.array([-3.0, -1.0]), poly), [0.0, 0.0])
+    rng = np.random.default_rng(0)
+    for _ in range(20):   # never farther than any vertex, and on the polyline
+        p = rng.normal(size=2) * 5
+        q = nearest(p, poly)
+        assert np.linalg.norm(q - p) <= np.linalg.norm(poly - p, axis=1).min() + 1e-12
+        assert min(abs(q[1]) if 0 <= q[0] <= 4 else np.inf, abs(q[0] - 4) if 0 <= q[1] <= 4 else np.inf) < 1e-12
+
+
 def test_distance_and_projection_on_a_polyline():
     path = np.array([[0, 0], [4, 0], [4, 3]], float)
     pts = np.array([[2, 1], [5, 1.5], [-1, 0], [4, 5]], float)

@@ -16,23 +16,9 @@ from app.control_session import (
     ROUTE_COLOR,
     ControlDriver,
     control_overlays,
-    nearest_on_polyline,
 )
 from app.scene import GroundFlag, GroundLine
 from app.state import AppState
-
-
-def test_nearest_point_on_a_polyline():
-    poly = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]])
-    np.testing.assert_allclose(nearest_on_polyline(np.array([1.0, 2.0]), poly), [1.0, 0.0])
-    np.testing.assert_allclose(nearest_on_polyline(np.array([5.0, 3.0]), poly), [4.0, 3.0])
-    np.testing.assert_allclose(nearest_on_polyline(np.array([-3.0, -1.0]), poly), [0.0, 0.0])
-    rng = np.random.default_rng(0)
-    for _ in range(20):   # never farther than any vertex, and on the polyline
-        p = rng.normal(size=2) * 5
-        q = nearest_on_polyline(p, poly)
-        assert np.linalg.norm(q - p) <= np.linalg.norm(poly - p, axis=1).min() + 1e-12
-        assert min(abs(q[1]) if 0 <= q[0] <= 4 else np.inf, abs(q[0] - 4) if 0 <= q[1] <= 4 else np.inf) < 1e-12
 
 
 def _line(lines, color) -> GroundLine:

@@ -60,14 +60,6 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(args.screenshot, "png", force=force, option="--screenshot")
     if args.stats:
         check_output_file(args.stats, "json", force=force, option="--stats")
-    from app.record import probe_writable
-
-    try:
-        for path, option in ((args.screenshot, "--screenshot"), (args.stats, "--stats")):
-            if path:
-                probe_writable(Path(path), option)
-    except RecordError as exc:
-        raise CLIError(str(exc)) from None
     try:
         opts = ViewerOptions(
             folder=data_dir(args), size=parse_size(args.size), frames=args.frames,
