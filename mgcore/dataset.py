@@ -186,10 +186,16 @@ class _Clip:
         return 1.0 / self.bvh.frame_time_s
 
 
+def rest_extent(skeleton: Skeleton) -> float:
+    """The largest axis extent of the skeleton's rest pose (zero rotations), in its offsets' units: the size the unit
+    detection and the --scale plausibility check compare with a human's. Largest axis: robust to z-up rest poses."""
+    rest = rest_pose_positions(skeleton.parents, skeleton.offsets)
+    return float(np.max(rest.max(axis=0) - rest.min(axis=0)))
+
+
 def detect_scale(skeleton: Skeleton) -> tuple[float, float]:
     """(metres per unit, rest extent in file units). Raises ValueError when no candidate unit gives a human size."""
-    rest = rest_pose_positions(skeleton.parents, skeleton.offsets)
-    extent = float(np.max(rest.max(axis=0) - rest.min(axis=0)))  # largest axis: robust to z-up rest poses
+    extent = rest_extent(skeleton)
     lo, hi = HUMAN_HEIGHT_RANGE_M
     for scale in UNIT_CANDIDATES.values():
         if lo <= extent * scale <= hi:

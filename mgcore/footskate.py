@@ -34,8 +34,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from mgcore.kinematics import forward_kinematics
+from mgcore.quality import CONTACT_HEIGHT_M, FLOOR_PERCENTILE, foot_joints
 
-CONTACT_HEIGHT_M = 0.025
 CONTACT_SPEED_M_S = 1.0
 BLEND_FRAMES = 3
 MEAN_FRAMES = 6
@@ -61,8 +61,6 @@ class Leg:
 def legs(skeleton) -> list[Leg]:
     """The legs of a biped skeleton: per toe joint (mgcore.quality.foot_joints) the ankle, knee and hip above it.
     ValueError when the chain is shorter."""
-    from mgcore.quality import foot_joints
-
     parents = np.asarray(skeleton.parents)
     offsets = np.asarray(skeleton.offsets, dtype=np.float64)
     out = []
@@ -79,9 +77,9 @@ def legs(skeleton) -> list[Leg]:
 
 
 def floor_height_m(group, legs_: list[Leg]) -> float:
-    """The floor the source clips set: the 5th percentile of their toe heights (both feet)."""
+    """The floor the source clips set: the FLOOR_PERCENTILE (5th) of their toe heights (both feet)."""
     toes = [leg.toe for leg in legs_]
-    return float(np.percentile(np.asarray(group.world_pos_m)[:, toes, 1], 5.0))
+    return float(np.percentile(np.asarray(group.world_pos_m)[:, toes, 1], FLOOR_PERCENTILE))
 
 
 def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -42,12 +42,6 @@ from mgcore.walk import blend_weights
 BLEND_CHUNK = 1024  # candidate transitions blended at once (bounds the [chunk, k, J, 4] workspace)
 
 
-def _skate(speed: np.ndarray, height: np.ndarray) -> np.ndarray:
-    """MANN foot skate s = v·(2 − 2^{h/H}) for h < H (h below the floor counts as 0), else 0."""
-    return np.where(height < CONTACT_HEIGHT_M, speed * (2.0 - np.exp2(np.maximum(height, 0.0) / CONTACT_HEIGHT_M)),
-                    0.0)
-
-
 def _yaw_xz(theta: np.ndarray, x0: np.ndarray, z0: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Points `p [M, ..., 3]` yawed by θ `[M]` and moved by (x0, 0, z0), as mgcore.walk applies a transform."""
     shape = (-1,) + (1,) * (p.ndim - 2)

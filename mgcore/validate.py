@@ -19,7 +19,6 @@ SEED_MAX = 2**63  # numpy's SeedSequence accepts any int >= 0; Python's hash/JSO
 FPS_MAX = 1000.0
 SECONDS_MAX = 3600.0  # one hour of motion: a walk, a recording or a sweep walk
 WINDOW_MIN = 2  # a one-frame window compares poses only: no velocity, and alignment of a single frame
-HUMAN_HEIGHT_M = (1.2, 2.2)  # as mgcore.dataset.HUMAN_HEIGHT_RANGE_M (the unit detection's range)
 MASS_KG = (1.0, 500.0)
 MEMORY_FRACTION = 0.8  # refuse work whose estimate exceeds this share of the memory available now
 
@@ -262,24 +261,16 @@ def check_scale_value(scale, option: str = "--scale") -> float | None:
     return check_positive(scale, option, unit="m per file unit", allow_none=True)
 
 
-def rest_height_m(skeleton) -> float:
-    """The largest axis extent (m) of a skeleton's rest pose: the measure the unit detection checks."""
-    import numpy as np
-
-    from mgcore.kinematics import rest_pose_positions
-
-    rest = rest_pose_positions(skeleton.parents, skeleton.offsets)
-    return float(np.max(rest.max(axis=0) - rest.min(axis=0)))
-
-
 def check_scale(result, scale, *, force: bool = False, option: str = "--scale") -> None:
     """With an explicit `scale`, every group's skeleton must come out a plausible human (1.2-2.2 m) unless
     `force`: `mg info DIR --scale 1000` on a metre file would make a 1,600 m person."""
     if scale is None or force:
         return
-    lo, hi = HUMAN_HEIGHT_M
+    from mgcore.dataset import HUMAN_HEIGHT_RANGE_M, rest_extent
+
+    lo, hi = HUMAN_HEIGHT_RANGE_M
     for g in getattr(result, "groups", result):
-        h = rest_height_m(g.skeleton)
+        h = rest_extent(g.skeleton)  # the group's offsets are in metres
         if not lo <= h <= hi:
             raise ValidationError(f"{option} {scale:g} makes group {g.id} ({g.clip_names[0]}) {h:.3g} m tall, not a "
                                   f"human {lo:g}-{hi:g} m; use {option} {scale * (1.75 / h):.3g} for 1.75 m, leave "

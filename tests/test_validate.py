@@ -118,11 +118,11 @@ def test_group_unknown_id_lists_the_groups():
 
 
 def test_scale_must_give_a_plausible_human(games105_30fps):
-    from mgcore.dataset import LoadResult
+    from mgcore.dataset import LoadResult, rest_extent
 
     result = LoadResult(groups=[games105_30fps], errors=[], root="games105")
     v.check_scale(result, None)  # detected: already checked by the loader
-    h = v.rest_height_m(games105_30fps.skeleton)
+    h = rest_extent(games105_30fps.skeleton)
     assert 1.2 <= h <= 2.2
     # An explicit scale that made the loaded skeleton 1,000x too tall: refused, with a scale that would fit.
     big = LoadResult(groups=[_scaled(games105_30fps, 1000.0)], errors=[], root="x")
