@@ -597,6 +597,19 @@ def _difference_frames(clip_ranges: np.ndarray, n_frames: int, method: str) -> t
     return lo, hi
 
 
+def inverse_step_s(lo: np.ndarray, hi: np.ndarray, dt_s: float) -> np.ndarray:
+    """`[F]` 1 / ((hi − lo) Δt) (1/s) of difference frames from _difference_frames, 0 where hi == lo."""
+    steps = (hi - lo).astype(np.float64)
+    return np.divide(1.0, steps * dt_s, out=np.zeros_like(steps), where=steps > 0)
+
+
+def central_difference(x: np.ndarray, clip_ranges, dt_s: float) -> np.ndarray:
+    """d/dt of `x [F, ...]` (units of x per second) by central differences inside each clip: one-sided at the clip
+    ends, never across clips, 0 for one-frame clips."""
+    lo, hi = _difference_frames(clip_ranges, x.shape[0], "central")
+    return (x[hi] - x[lo]) * inverse_step_s(lo, hi, dt_s).reshape(-1, *([1] * (x.ndim - 1)))
+
+
 def rotation_log(rot: np.ndarray) -> np.ndarray:
     """Rotation vectors `[..., 3]` (axis · angle, rad) of rotation matrices `[..., 3, 3]`.
 
@@ -622,9 +635,7 @@ def world_angular_velocity(world_rot: np.ndarray, lo: np.ndarray, hi: np.ndarray
     (zero where hi == lo). Note the order: log(R_lo R_hiᵀ) would give −ω (METHOD.md §2)."""
     rel = world_rot[hi] @ np.swapaxes(world_rot[lo], -1, -2)
     rotvec = rotation_log(rel)
-    steps = (hi - lo).astype(np.float64)
-    scale = np.divide(1.0, steps * dt_s, out=np.zeros_like(steps), where=steps > 0)
-    return rotvec * scale.reshape(-1, *([1] * (rotvec.ndim - 1)))
+    return rotvec * inverse_step_s(lo, hi, dt_s).reshape(-1, *([1] * (rotvec.ndim - 1)))
 
 
 def compute_momentum(group, body: Body, method: str = "central") -> Momentum:
@@ -646,8 +657,7 @@ def compute_momentum(group, body: Body, method: str = "central") -> Momentum:
         raise ValueError(f"body was built for {body.n_joints} joints, motion has {n_j}")
     dt = float(group.dt_s)
     lo, hi = _difference_frames(group.clip_ranges, n_f, method)
-    steps = (hi - lo).astype(np.float64)
-    inv_dt = np.divide(1.0, steps * dt, out=np.zeros_like(steps), where=steps > 0)[:, None]
+    inv_dt = inverse_step_s(lo, hi, dt)[:, None]
 
     # Moments about a moving reference point (the root) keep the numbers small; the identity
     # Σ m_i (c_i − c) × (v_i − v_c) = Σ m_i (c_i − x_ref) × v_i − M (c − x_ref) × v_c holds for any x_ref.
@@ -681,10 +691,7 @@ def compute_momentum(group, body: Body, method: str = "central") -> Momentum:
         angular = spin + orbital - total * np.cross(com_rel, com_vel)
     # Newton–Euler on the whole body (METHOD.md §8): dp/dt = F_grf + M g, dL/dt = τ_ext; the same central differences
     # as the velocities, so they never cross a clip boundary either.
-    lo_c, hi_c = _difference_frames(group.clip_ranges, n_f, "central")
-    steps_c = (hi_c - lo_c).astype(np.float64)
-    inv_dt_c = np.divide(1.0, steps_c * dt, out=np.zeros_like(steps_c), where=steps_c > 0)[:, None]
-    grf = (linear[hi_c] - linear[lo_c]) * inv_dt_c - total * GRAVITY_M_S2
-    torque = (angular[hi_c] - angular[lo_c]) * inv_dt_c
+    grf = central_difference(linear, group.clip_ranges, dt) - total * GRAVITY_M_S2
+    torque = central_difference(angular, group.clip_ranges, dt)
     return Momentum(com_m=ref + com_rel, com_vel_m_s=com_vel, linear=linear, angular=angular, method=method,
                     grf_n=grf, torque_n_m=torque)

@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mgcore.body import build_body, central_difference, classify_bones, compute_momentum
+
 CONTACT_HEIGHT_M = 0.025  # H of METHOD.md §7
 FLOOR_PERCENTILE = 5.0
 SOURCE_PERCENTILE = 99.0
@@ -49,8 +51,6 @@ BOOTSTRAP_RESAMPLES = 2000
 def foot_joints(skeleton) -> np.ndarray:
     """Joint indices `[K]` (K = 2 for a biped: left, then right) of the toe of each foot; see the module docstring.
     ValueError when the skeleton has no recognisable foot, toe or shank."""
-    from mgcore.body import classify_bones
-
     parents = np.asarray(skeleton.parents)
     bones = [j for j in range(len(parents)) if parents[j] >= 0]
     segments, sides = classify_bones(skeleton)
@@ -95,18 +95,6 @@ def _ranges(clip_ranges, n_frames: int) -> np.ndarray:
 
 def _clip_id(ranges: np.ndarray, n: int) -> np.ndarray:
     return np.repeat(np.arange(len(ranges)), ranges[:, 1] - ranges[:, 0])[:n]
-
-
-def central_velocity(x: np.ndarray, ranges: np.ndarray, dt_s: float) -> np.ndarray:
-    """d/dt of `x [F, ...]` by central differences inside each clip (one-sided at the ends, 0 for 1-frame clips)."""
-    n = x.shape[0]
-    cid = _clip_id(ranges, n)
-    start, last = ranges[cid, 0], ranges[cid, 1] - 1
-    t = np.arange(n)
-    lo, hi = np.maximum(t - 1, start), np.minimum(t + 1, last)
-    steps = (hi - lo).astype(np.float64)
-    inv = np.divide(1.0, steps * dt_s, out=np.zeros_like(steps), where=steps > 0)
-    return (x[hi] - x[lo]) * inv.reshape(-1, *([1] * (x.ndim - 1)))
 
 
 def velocity_jump(x: np.ndarray, ranges: np.ndarray, dt_s: float) -> np.ndarray:
@@ -198,8 +186,6 @@ def frame_quality(world_pos_m: np.ndarray, skeleton, dt_s: float, clip_ranges=No
     if feet is None:
         feet = foot_joints(skeleton)
     if body is None:
-        from mgcore.body import build_body
-
         body = build_body(skeleton)
     toes = pos[:, feet]  # [F, K, 3]
     if floor_window_s is None:
@@ -209,7 +195,7 @@ def frame_quality(world_pos_m: np.ndarray, skeleton, dt_s: float, clip_ranges=No
         local = local_floor(toes[:, :, 1], ranges, max(1, int(round(floor_window_s / dt_s / 2.0))))
         floor = np.array([local[s:e].mean() for s, e in ranges])
         height = toes[:, :, 1] - local[:, None]
-    vel = central_velocity(toes[:, :, [0, 2]], ranges, dt_s)
+    vel = central_difference(toes[:, :, [0, 2]], ranges, dt_s)
     speed = np.linalg.norm(vel, axis=-1)
     contact = height < CONTACT_HEIGHT_M
     weight = 2.0 - np.exp2(np.maximum(height, 0.0) / CONTACT_HEIGHT_M)
@@ -286,8 +272,6 @@ def source_reference(group, body, momentum=None, floor_window_s: float | None = 
     """Reference numbers of a MotionGroup's clips (momenta computed with `body` unless `momentum` is given);
     `floor_window_s` as in frame_quality."""
     if momentum is None:
-        from mgcore.body import compute_momentum
-
         momentum = compute_momentum(group, body)
     fq = frame_quality(group.world_pos_m, group.skeleton, group.dt_s, group.clip_ranges, body=body,
                        linear=momentum.linear, angular=momentum.angular, floor_window_s=floor_window_s)
@@ -419,7 +403,6 @@ def walk_momentum(frames, group, body):
     kinematics for the world rotations, then mgcore.body.compute_momentum over one clip."""
     from types import SimpleNamespace
 
-    from mgcore.body import compute_momentum
     from mgcore.kinematics import forward_kinematics
 
     pos, rot = forward_kinematics(np.asarray(group.skeleton.parents), np.asarray(group.skeleton.offsets),

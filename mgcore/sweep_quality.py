@@ -58,7 +58,8 @@ class SkateTables:
     speed of the frame before the blend (`prev_frame [M]`) as a walk plays it. Heights are absolute (m, y up)."""
 
     def __init__(self, group, window: int, table):
-        from mgcore.quality import FLOOR_PERCENTILE, central_velocity
+        from mgcore.body import central_difference
+        from mgcore.quality import FLOOR_PERCENTILE
 
         ranges = np.asarray(group.clip_ranges, dtype=np.int64)
         self.n_frames = int(ranges[-1, 1])
@@ -68,7 +69,7 @@ class SkateTables:
         self.floor_percentile = FLOOR_PERCENTILE
         toes = np.asarray(group.world_pos_m, np.float64)[:, feet]
         self.src_y = toes[..., 1]
-        self.src_speed = np.linalg.norm(central_velocity(toes[..., [0, 2]], ranges, group.dt_s), axis=-1)
+        self.src_speed = np.linalg.norm(central_difference(toes[..., [0, 2]], ranges, group.dt_s), axis=-1)
         self.sorted_src = np.argsort(self.src_y.ravel(), kind="stable").astype(np.int64)  # flat index f·K + foot
         fq = frame_quality(group.world_pos_m, group.skeleton, group.dt_s, ranges, feet=feet)
         self.source_foot_skate_m_s = float(fq.skate_m_s.mean()) if fq.skate_m_s.size else float("nan")
