@@ -291,9 +291,7 @@ def test_controllers_lower_the_walkers_minimum_gap_and_random_mode_keeps_it(buil
     with pytest.raises(ValueError, match="min_transition_s"):
         control.make_controller("goal", graph, goal_xz=[0, 0], min_transition_s=-1.0)
     # mg path asks for its --min-transition-s and gets exactly that
-    from mgcore.cli.path import follow_path
-
-    _, pw, pc, _ = follow_path(graph, np.array([[0.0, 0.0], [8.0, 0.0]]), min_transition_s=1.0)
+    _, pw, pc, _ = control.follow_path(graph, np.array([[0.0, 0.0], [8.0, 0.0]]), min_transition_s=1.0)
     assert pc.transition_gap_s(pw.min_transition_s) == 1.0
     _gaps(pw, graph, group, 30)
     # random mode: exactly the walker's own random walk (its gap and its draws)
@@ -306,10 +304,8 @@ def test_controllers_lower_the_walkers_minimum_gap_and_random_mode_keeps_it(buil
 
 
 def path_walk(graph, path, **kw):
-    from mgcore.cli.path import follow_path, path_metrics
-
-    frames, walker, ctl, end = follow_path(graph, np.asarray(path, float), **kw)
-    return path_metrics(frames, np.asarray(path, float), 1.0), frames, ctl
+    frames, walker, ctl, end = control.follow_path(graph, np.asarray(path, float), **kw)
+    return control.path_metrics(frames, np.asarray(path, float), 1.0), frames, ctl
 
 
 def test_builtin_square_is_followed_within_the_done_when_limits(builtin_graph):

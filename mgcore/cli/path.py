@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from typing import TYPE_CHECKING
 
@@ -107,74 +106,8 @@ def check_path(pts: np.ndarray, where: str) -> np.ndarray:
     return pts
 
 
-def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: float = 0.5,
-                speed_m_s: float | None = None, max_seconds: float | None = None, chunk: int = 4,
-                **controller_params):
-    """Walk `graph` along `path_xz` `[P, 2]`. Returns (frames, walker, controller, end index) with frames cut at the
-    closest approach to the end (mgcore.walk.WalkFrames, raw: not cleaned)."""
-    import numpy as np
-
-    from mgcore import control
-    from mgcore.walk import Walker
-
-    params = dict(controller_params)
-    params.setdefault("min_transition_s", min_transition_s)  # the gap asked for here is the one applied
-    if speed_m_s is not None:
-        params["speed_m_s"] = float(speed_m_s)
-    ctl = control.make_controller("path", graph, path_xz=path_xz, **params)
-    tab = ctl.tables()
-    node, x, z, h = control.start_pose(tab, path_xz, ctl.speed_m_s)
-    walker = Walker(graph, seed=seed, min_transition_s=min_transition_s)
-    walker.place(x, z, h, node=node)
-    walker.set_controller(ctl)
-    fps = float(graph.group.fps)
-    length = ctl.path_length_m
-    if max_seconds is None:
-        max_seconds = 3.0 * length / max(ctl.speed_m_s, 0.1) + 10.0
-    n_max = max(1, int(math.ceil(max_seconds * fps)))
-    parts = []
-    n = 0
-    near_from = None  # first frame after which the root may be finishing (progress within 1.5 m of the end)
-    while n < n_max and not ctl.reached:
-        fr = walker.take(min(chunk, n_max - n))
-        parts.append(fr)
-        if near_from is None and ctl.progress_m >= length - 1.5:
-            near_from = n
-        n += len(fr)
-    from mgcore.walk import WalkFrames
-
-    frames = WalkFrames(*(np.concatenate(c) for c in zip(*[(p.root_pos_m, p.local_quat, p.world_pos_m, p.blending,
-                                                            p.clip, p.frame) for p in parts], strict=True)))
-    if near_from is None:  # never came close: keep the whole walk
-        end = len(frames)
-    else:
-        d_end = np.linalg.norm(frames.root_pos_m[near_from:, [0, 2]] - path_xz[-1], axis=1)
-        end = near_from + int(np.argmin(d_end)) + 1
-    frames = WalkFrames(frames.root_pos_m[:end], frames.local_quat[:end], frames.world_pos_m[:end],
-                        frames.blending[:end], frames.clip[:end], frames.frame[:end])
-    return frames, walker, ctl, end
-
-
-def path_metrics(frames, path_xz: np.ndarray, reach_m: float) -> dict:
-    """Errors of the root floor path `frames.root_pos_m[:, (x, z)]` against the polyline."""
-    import numpy as np
-
-    from mgcore.control import distance_to_polyline, polyline_arclength
-
-    root = frames.root_pos_m[:, [0, 2]]
-    err = distance_to_polyline(root, path_xz)
-    end_d = float(np.linalg.norm(root[-1] - path_xz[-1]))
-    return {
-        "path_length_m": float(polyline_arclength(path_xz)[-1]),
-        "walked_length_m": float(np.linalg.norm(np.diff(root, axis=0), axis=1).sum()),
-        "mean_error_m": float(err.mean()),
-        "max_error_m": float(err.max()),
-        "end_distance_m": end_d,
-        "reached_end": bool(end_d <= reach_m),
-    }
-
-
 def run(args: argparse.Namespace) -> int:
+    from mgcore import control
     from mgcore.validate import check_number, check_output_file, check_seed
 
     args.seed = check_seed(args.seed)
@@ -190,8 +123,9 @@ def run(args: argparse.Namespace) -> int:
     if graph.is_empty:
         raise CLIError("the motion graph is empty, so the walk cannot turn: loosen the thresholds")
     t0 = time.perf_counter()
-    frames, walker, ctl, end = follow_path(graph, pts, seed=args.seed, min_transition_s=args.min_transition_s,
-                                           speed_m_s=args.speed, max_seconds=args.max_seconds, path_cost=args.cost)
+    frames, walker, ctl, end = control.follow_path(graph, pts, seed=args.seed, min_transition_s=args.min_transition_s,
+                                                   speed_m_s=args.speed, max_seconds=args.max_seconds,
+                                                   path_cost=args.cost)
     if not args.no_cleanup:
         from mgcore.cli.walk import clean
 
@@ -209,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
     info = {
         "frames": len(frames),
         "seconds": len(frames) * group.dt_s,
-        **path_metrics(frames, pts, ctl.reach_radius_m),
+        **control.path_metrics(frames, pts, ctl.reach_radius_m),
         "transitions": len(transitions),
         "planning_ms_mean": stats["planning_ms_mean"],
         "planning_ms_max": stats["planning_ms_max"],
