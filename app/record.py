@@ -20,7 +20,7 @@ from app.control_actions import SCRIPT_CHECKS as CONTROL_CHECKS
 from app.live_quality import MAX_RING
 from app.loader import SessionOptions
 from app.state import MODES, SPEED_RANGE, AppState
-from mgcore.atomic import atomic_write_text
+from mgcore.atomic import atomic_write_json
 
 CONTROL_ACTIONS = tuple(CONTROL_CHECKS)
 
@@ -180,27 +180,6 @@ def create_egl_context():
         raise RecordError(f"no headless OpenGL through EGL ({msg}); install the system packages {EGL_PACKAGES} "
                           "(Debian/Ubuntu: apt-get install libegl1 libgl1)") from None
     return ctx
-
-
-def _clean(obj):
-    """JSON-safe: NaN/inf become None, numpy scalars become Python numbers."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
-
-
-def _write_json_atomic(path: Path, obj) -> None:
-    atomic_write_text(path, json.dumps(_clean(obj), indent=1, allow_nan=False) + "\n")
 
 
 class _FrameSink:
@@ -493,7 +472,7 @@ def record(opts: RecordOptions, log=print) -> dict:
 def _commit(outputs: contextlib.ExitStack, session_json: Path, result: dict) -> None:
     """Write session.json beside the frames, then move the outputs into place (or remove them on an error)."""
     try:
-        _write_json_atomic(session_json, result)
+        atomic_write_json(session_json, result)
     except BaseException:
         outputs.__exit__(*sys.exc_info())
         raise

@@ -6,6 +6,8 @@ onto the target only once complete; on any failure the temp file is removed and 
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import tempfile
 from collections.abc import Callable, Iterator
@@ -45,6 +47,31 @@ def atomic_write(path: str | os.PathLike, write: Callable, mode: str = "w") -> N
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write(path, lambda f: f.write(text))
+
+
+def json_safe(obj):
+    """`obj` as strict JSON values: NaN and ±inf become None, numpy scalars and arrays Python numbers and lists,
+    paths strings, keys strings."""
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def atomic_write_json(path: str | os.PathLike, obj, indent: int = 1) -> None:
+    """`obj` (through json_safe) as strict JSON, written atomically."""
+    atomic_write_text(path, json.dumps(json_safe(obj), indent=indent, allow_nan=False) + "\n")
 
 
 @contextmanager

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -13,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mgcore.atomic import atomic_write
+from mgcore.atomic import atomic_write, atomic_write_json
 from mgcore.sweep import SWEEP_MODES, SweepResult, write_csv
 from mgcore.sweep_charts import FIGURES, write_charts
 from mgcore.sweep_stats import (
@@ -472,8 +471,7 @@ def write_outputs(result: SweepResult, outdir: str | Path, *, charts: bool = Tru
         atomic_write(tmp / names["summary"], lambda f: f.write(summary_markdown(result, title, rel, analysis=an)))
         payload = {"info": result.info, "timings": result.timings, "claims": [c.__dict__ for c in an.claims],
                    "fair": [_comparison_json(c) for c in an.fair + an.fair_tps]}
-        text = json.dumps(_finite(payload), indent=2, default=_json_num, allow_nan=False) + "\n"
-        atomic_write(tmp / names["info"], lambda f: f.write(text))
+        atomic_write_json(tmp / names["info"], payload, indent=2)
     files = {k: outdir / v for k, v in names.items()}
     files.update({f"chart_{k}": outdir / p.name for k, p in figures.items()})
     return files
@@ -483,32 +481,6 @@ def _comparison_json(c: FrontComparison) -> dict:
     return {"a": c.a, "b": c.b, "metric": c.metric, "x": c.x, "verdict": c.verdict(), "lower": c.lower,
             "higher": c.higher, "levels": c.levels.tolist(), "change_pct": c.change_pct.tolist(),
             "lo_pct": c.lo_pct.tolist(), "hi_pct": c.hi_pct.tolist()}
-
-
-def _finite(o):
-    """The payload with NaN and ±inf as None, so that info.json is strict JSON."""
-    if isinstance(o, dict):
-        return {k: _finite(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_finite(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _finite(o.tolist())
-    if isinstance(o, (float, np.floating)):
-        return float(o) if math.isfinite(o) else None
-    if isinstance(o, np.integer):
-        return int(o)
-    return o
-
-
-def _json_num(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        v = float(o)
-        return v if math.isfinite(v) else None
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
 
 
 # ----------------------------------------------------------------------------------------------------------------
