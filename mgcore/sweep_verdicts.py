@@ -390,23 +390,35 @@ def _claim_momentum_worse(t: dict, ok: np.ndarray, boot: Boot | None) -> Claim:
         fair=_fair_words(t, boot, "momentum", "pointcloud"))
 
 
+def _median(x: np.ndarray) -> float:
+    """The median, NaN for no values."""
+    return float(np.median(x)) if x.size else math.nan
+
+
+def _matched_reductions(t: dict, ok: np.ndarray, hyb: np.ndarray, match: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which hybrid graphs `hyb` have a usable matched graph `match` (−1: none), and each such pair's reduction (%)
+    of the mean walk transition distance."""
+    both = (match >= 0) & ok[hyb] & ok[np.maximum(match, 0)]
+    per = np.array([reduction_pct(t["walk_mean_D"][h], t["walk_mean_D"][o]) for h, o in zip(hyb[both], match[both])])
+    return both, per
+
+
 def _claim_hybrid_vs_momentum(t: dict, ok: np.ndarray, boot: Boot | None) -> Claim:
     bb = _best_vs_best(t, ok, boot, "hybrid", "momentum")
     rep = REPORT["hybrid_vs_momentum_distance_pct"]
     red = bb["reduction_pct"]
     hyb = select(t, "hybrid")
     match = matched_momentum(t, hyb)
-    both = (match >= 0) & ok[hyb] & ok[np.maximum(match, 0)]
-    per = np.array([reduction_pct(t["walk_mean_D"][h], t["walk_mean_D"][o]) for h, o in zip(hyb[both], match[both])])
+    both, per = _matched_reductions(t, ok, hyb, match)
     return Claim(
         "hybrid_vs_momentum_distance", f"Hybrid cuts the average distance against pure momentum by up to {rep:g} % "
         "(best case against best case).",
         percent_verdict(red, rep, bb["lo_pct"]),
         f"best hybrid {g3(bb['best_a'])} m² ({_where(t, bb['row_a'])}) vs best momentum {g3(bb['best_b'])} m² "
         f"({_where(t, bb['row_b'])}): {lower(red)}{pct_ci(bb['lo_pct'], bb['hi_pct'])}{_tiny(t, bb['row_a'])}; at "
-        f"equal lin and ang the reduction is {pct(np.median(per) if per.size else math.nan)} in the median.",
+        f"equal lin and ang the reduction is {pct(_median(per))} in the median.",
         {"reduction_pct": red, "lo_pct": bb["lo_pct"], "hi_pct": bb["hi_pct"],
-         "matched_median_pct": float(np.median(per)) if per.size else math.nan, "report_pct": rep},
+         "matched_median_pct": _median(per), "report_pct": rep},
         fair=_fair_words(t, boot, "hybrid", "momentum"))
 
 
@@ -416,8 +428,7 @@ def _claim_hybrid_vs_pc(t: dict, ok: np.ndarray, boot: Boot | None) -> Claim:
     red = bb["reduction_pct"]
     hyb = select(t, "hybrid")
     match = matched_pc(t, hyb)
-    both = (match >= 0) & ok[hyb] & ok[np.maximum(match, 0)]
-    per = np.array([reduction_pct(t["walk_mean_D"][h], t["walk_mean_D"][o]) for h, o in zip(hyb[both], match[both])])
+    both, per = _matched_reductions(t, ok, hyb, match)
     cov = matched_ratios(t, hyb, match, ok, "coverage")
     return Claim(
         "hybrid_vs_pc_distance", f"Hybrid cuts the average distance against point cloud by up to {rep:g} % (best case "
@@ -425,13 +436,13 @@ def _claim_hybrid_vs_pc(t: dict, ok: np.ndarray, boot: Boot | None) -> Claim:
         percent_verdict(red, rep, bb["lo_pct"]),
         f"best hybrid {g3(bb['best_a'])} m² ({_where(t, bb['row_a'])}) vs best point cloud {g3(bb['best_b'])} m² "
         f"({_where(t, bb['row_b'])}): {lower(red)}{pct_ci(bb['lo_pct'], bb['hi_pct'])}{_tiny(t, bb['row_a'])}; at "
-        f"equal pc over {int(both.sum())} pairs the median reduction is {pct(np.median(per) if per.size else math.nan)}"
-        f" while the hybrid graphs keep {pct(100 * np.median(cov) if cov.size else math.nan)} of the coverage "
+        f"equal pc over {int(both.sum())} pairs the median reduction is {pct(_median(per))}"
+        f" while the hybrid graphs keep {pct(100 * _median(cov))} of the coverage "
         "(median): a "
         "stronger filter, which lowers the distance whatever it filters on (see the fair comparison).",
         {"reduction_pct": red, "lo_pct": bb["lo_pct"], "hi_pct": bb["hi_pct"],
-         "matched_median_pct": float(np.median(per)) if per.size else math.nan,
-         "matched_coverage_ratio": float(np.median(cov)) if cov.size else math.nan, "report_pct": rep},
+         "matched_median_pct": _median(per),
+         "matched_coverage_ratio": _median(cov), "report_pct": rep},
         fair=_fair_words(t, boot, "hybrid", "pointcloud"))
 
 
@@ -518,7 +529,7 @@ def _claim_hybrid_density_below(t: dict) -> Claim:
     rep = REPORT["hybrid_vs_pc_density_pct"]
 
     def m(v):
-        return g3(np.median(v) if v.size else math.nan)
+        return g3(_median(v))
 
     return Claim(
         "hybrid_density_below_pc", f"The hybrid density is about {rep:g} % below point cloud's (the report: maximum of "
@@ -530,9 +541,9 @@ def _claim_hybrid_density_below(t: dict) -> Claim:
         f"hybrid/point-cloud density is {m(ratio)} in the median over {ratio.size} pairs, nodes {m(nodes)}, edges per "
         f"node {m(epn)}.",
         {"reduction_pct": red, "max_hybrid": max_h, "max_pointcloud": max_p,
-         "median_density_ratio": float(np.median(ratio)) if ratio.size else math.nan,
-         "median_nodes_ratio": float(np.median(nodes)) if nodes.size else math.nan,
-         "median_edges_per_node_ratio": float(np.median(epn)) if epn.size else math.nan, "report_pct": rep,
+         "median_density_ratio": _median(ratio),
+         "median_nodes_ratio": _median(nodes),
+         "median_edges_per_node_ratio": _median(epn), "report_pct": rep,
          "degenerate": state})
 
 
@@ -551,9 +562,9 @@ def _claim_hybrid_density_vs_momentum(t: dict) -> Claim:
         percent_verdict(red, rep),
         f"Maximum against maximum over graphs of {MIN_NODES}+ nodes: hybrid {g3(max_h)} ({_where(t, rh)}), momentum "
         f"{g3(max_m)} ({_where(t, rm)}): {below(red)}. For context: at equal lin and ang, hybrid/momentum density is "
-        f"{g3(np.median(ratio) if ratio.size else math.nan)} in the median over {ratio.size} pairs.",
+        f"{g3(_median(ratio))} in the median over {ratio.size} pairs.",
         {"reduction_pct": red, "max_hybrid": max_h, "max_momentum": max_m,
-         "median_density_ratio": float(np.median(ratio)) if ratio.size else math.nan, "report_pct": rep})
+         "median_density_ratio": _median(ratio), "report_pct": rep})
 
 
 # ----------------------------------------------------------------------------------------------------------------
