@@ -23,8 +23,10 @@ their caps) into a rolling three-row neighbourhood, tests the strict 8-neighbour
 only for those candidates evaluates θ (one atan2), x0, z0 and the force and torque distances (direct O(k) sums). No
 field matrix is ever written. With corresponding pairing the database is symmetric under (i, j) → (j − k + 1,
 i + k − 1) (the same two windows, swapped: `is_symmetric`), so only tiles on or above that mirror line are streamed
-and each candidate above it also yields its mirror: half the pairs. Dense fields are computed on demand for a block
-(`compute_block`, `GroupDatabase.fields`, `dense_fields`), e.g. the viewer's heat map of one clip pair.
+and each candidate above it also yields its mirror; inside a tile on the line each row chunk starts at the first
+column its rows read (`block_candidates`), so about half the pairs are computed. Dense fields are computed on
+demand for a block (`compute_block`, `GroupDatabase.fields`, `dense_fields`), e.g. the viewer's heat map of one clip
+pair.
 
 Per pair the streaming pass needs one square root for |(sc, ss)| (= the aligned cross sum), one division (1/|(sc, ss)|,
 for cosθ and sinθ of the momentum terms) and two square roots (lin, ang); no transcendental call.
@@ -1062,15 +1064,22 @@ def block_candidates(inp: KernelInputs, rows: tuple[int, int], cols: tuple[int, 
         c0, c1 = chunks[n]
         r0, r1 = first[n], min(c1 + 1, n_r)
         g0, g1 = hr[0] + r0, hr[0] + r1
-        grams = workspace.thread_grams(r1 - r0 + k - 1, n_c + k - 1)
+        # Symmetric: row g tests columns j ≥ g + k − 1 and reads its neighbours' from j − 1, so no row of the chunk
+        # reads a column left of g0 + k − 3; the chunk computes from there (a diagonal tile's lower left is left out,
+        # Grams included). The cells it needs keep their floats: each of their diagonals still starts at row r0.
+        e0 = max(g0 - hc[0] + k - 3, 0) if symmetric else 0
+        if e0 >= hi_c:
+            return
+        grams = workspace.thread_grams(r1 - r0 + k - 1, n_c - e0 + k - 1)
         ar = slice(g0, g1 + k - 1)
-        np.matmul(inp.a_xz[ar], b_xz_t, out=grams[0])
-        np.matmul(inp.a_xz[ar], b_zx_t, out=grams[1])
-        np.matmul(inp.a_y[ar], b_y_t, out=grams[2])
-        args = _block_args(inp, (g0, g1), hc, grams)
+        np.matmul(inp.a_xz[ar], b_xz_t[:, e0:], out=grams[0])
+        np.matmul(inp.a_xz[ar], b_zx_t[:, e0:], out=grams[1])
+        np.matmul(inp.a_y[ar], b_y_t[:, e0:], out=grams[2])
+        args = _block_args(inp, (g0, g1), (hc[0] + e0, hc[1]), grams)
         s0, s1 = offsets[n], offsets[n + 1]
-        _candidate_rows(*args, rclip[r0:r1], cclip, rframe[r0:r1], cframe, capv, c0 - r0, c1 - r0, lo_c, hi_c,
-                        idx[s0:s1], val[s0:s1], counts[n], symmetric, colc, *_candidate_scratch(side))
+        _candidate_rows(*args, rclip[r0:r1], cclip[e0:], rframe[r0:r1], cframe[e0:], capv, c0 - r0, c1 - r0,
+                        max(lo_c - e0, 0), hi_c - e0, idx[s0:s1], val[s0:s1], counts[n], symmetric,
+                        colc if e0 == 0 else np.ascontiguousarray(colc[:, e0:]), *_candidate_scratch(side[:, e0:]))
 
     try:
         workspace.map(run, list(range(len(chunks))))

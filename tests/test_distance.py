@@ -338,6 +338,20 @@ def test_candidates_are_the_strict_local_minima():
         assert np.all((clip[table.a] != clip[table.b]) | (np.abs(table.a - table.b) >= k))
 
 
+def assert_same_candidates(want, got, min_len=1):
+    """Candidate tables equal pair for pair, with D, lin and ang equal to the bit (what the minima were tested on)
+    and θ, x0, z0 within float32 rounding."""
+    for kind in CANDIDATE_KINDS:
+        a, b = want[kind], got[kind]
+        assert len(a) >= min_len
+        np.testing.assert_array_equal(a.a, b.a)
+        np.testing.assert_array_equal(a.b, b.b)
+        for name in ("D", "lin", "ang"):
+            assert np.array_equal(a.arrays()[name], b.arrays()[name]), (kind, name)
+        for name in ("theta", "x0", "z0"):
+            np.testing.assert_allclose(a.arrays()[name], b.arrays()[name], rtol=1e-6, atol=1e-6)
+
+
 @pytest.mark.parametrize("block", [7, 16, 33])
 @pytest.mark.parametrize("pairing", ["corresponding", "endpoints"])
 def test_tiled_candidates_equal_dense_candidates(block, pairing):
@@ -350,15 +364,7 @@ def test_tiled_candidates_equal_dense_candidates(block, pairing):
     want = extract_candidates(compute_block(inp, (0, n), (0, n)), inp, (0, n), (0, n), (0, n), (0, n))
     tiled = build_from_arrays(pos, w, ranges, k, lin, ang, block=block, momentum_pairing=pairing)
     assert tiled.dense is None
-    for kind in CANDIDATE_KINDS:
-        a, b = want[kind], tiled.candidates[kind]
-        assert len(a) > 0
-        np.testing.assert_array_equal(a.a, b.a)
-        np.testing.assert_array_equal(a.b, b.b)
-        for name in ("D", "lin", "ang"):
-            assert np.array_equal(a.arrays()[name], b.arrays()[name]), (kind, name)
-        for name in ("theta", "x0", "z0"):
-            np.testing.assert_allclose(a.arrays()[name], b.arrays()[name], rtol=1e-6, atol=1e-6)
+    assert_same_candidates(want, tiled.candidates)
 
 
 def test_results_do_not_depend_on_threads_or_runs():
@@ -458,3 +464,31 @@ def test_mirror_symmetry_halves_the_work_without_changing_the_candidates(monkeyp
         np.testing.assert_array_equal(a.b, b.b)
         for f in FIELDS:
             np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=2e-6, atol=1e-5, err_msg=f)
+
+
+def test_diagonal_tiles_skip_their_lower_left_without_changing_the_candidates(monkeypatch):
+    """A symmetric build's row chunks of a tile on the mirror line compute only from the first column their rows
+    read (Grams included). With Gram buffers that start as NaN (an entry a chunk did not compute would poison its
+    sums) and tiles of several row chunks, the candidates still equal the minima of the dense fields, pair for
+    pair and bit for bit. Many short clips put many cross-clip pairs next to the mirror line."""
+    from mgcore import distance
+
+    lengths = np.random.default_rng(15).integers(9, 20, 60).tolist()
+    pos, w, ranges, lin, ang = random_walk(lengths, n_points=6, seed=15)
+    k = 4
+    inp = prepare_kernel(pos, w, ranges, k, lin, ang)
+    assert distance.is_symmetric(inp)
+    n = inp.n_frames
+    assert tiling.chunk_rows(514, k) < 514  # several row chunks per full tile
+    want = extract_candidates(compute_block(inp, (0, n), (0, n)), inp, (0, n), (0, n), (0, n), (0, n))
+    plain = distance.Workspace.thread_grams
+
+    def nan_grams(self, rows, cols):
+        grams = plain(self, rows, cols)
+        for g in grams:
+            g.fill(np.nan)
+        return grams
+
+    monkeypatch.setattr(distance.Workspace, "thread_grams", nan_grams)
+    got = build_from_arrays(pos, w, ranges, k, lin, ang, block=512)
+    assert_same_candidates(want, got.candidates, min_len=20)
