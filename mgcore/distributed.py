@@ -8,7 +8,9 @@ tiles, same code, and row chunks fixed by the plan (never by the thread count) â
 `distance.build_database`.
 
 Failures are dask's business: every task is submitted with `retries`, and a task on a worker that dies is
-rescheduled by the scheduler, so a lost worker costs time, not results. There is no home-made scheduler here.
+rescheduled by the scheduler, so a lost worker costs time, not results. The one loss dask cannot repair, the
+scattered inputs dying with every worker that held them (a worker that joined after the scatter holds none), is
+repaired here by scattering them again and resubmitting. There is no home-made scheduler here.
 Another tile kernel (e.g. `mgcore.gpu.TorchBlockKernel` for `--device cuda`) is passed in as `kernel_factory`:
 this module never imports the GPU module (nor it this one).
 """
@@ -221,6 +223,8 @@ def build_from_arrays_distributed(positions_m, weights, clip_ranges, window: int
     `prepare_worker`). `retries` is passed to every `client.submit`. `progress(pairs_done, pairs_total)` is called
     as tasks are merged, in order.
     """
+    from concurrent.futures import CancelledError
+
     import numba as nb
     from distributed import as_completed
 
@@ -246,7 +250,7 @@ def build_from_arrays_distributed(positions_m, weights, clip_ranges, window: int
     task_pairs_done = [sum(t.n_pairs for t in task) for task in tasks]
     # A few per-frame arrays, sent once to every worker. hash=False: a fresh key per build, because re-scattering
     # identical inputs under the key a previous build is still releasing races ("lost dependencies").
-    shared = client.scatter(inp, broadcast=True, hash=False)
+    shared = [client.scatter(inp, broadcast=True, hash=False)]  # [the inputs' future], re-sent if lost
     # A window of tasks in flight, each submitted with the caps as they stand: results are taken in plan order
     # (the accumulator's cuts depend on it), so the window also bounds what waits on the client.
     window_tasks = max(4, 2 * len(workers))
@@ -255,18 +259,29 @@ def build_from_arrays_distributed(positions_m, weights, clip_ranges, window: int
     next_submit = next_take = done = 0
 
     def submit(i):
-        fut = client.submit(run_tiles, shared, tasks[i], caps=dict(acc.caps),
+        fut = client.submit(run_tiles, shared[-1], tasks[i], caps=dict(acc.caps),
                             threads=threads, kernel_factory=kernel_factory, before_tile=before_tile,
                             retries=retries, pure=False)
-        running[fut] = i
+        running[fut] = (i, len(shared))
         pending.add(fut)
 
     while next_submit < min(window_tasks, len(tasks)):
         submit(next_submit)
         next_submit += 1
     for fut in pending:
-        i = running.pop(fut)
-        finished[i] = _task_result(fut, client)
+        i, sent = running.pop(fut)
+        try:
+            finished[i] = _task_result(fut, client)
+        except CancelledError:
+            # The inputs were lost with the workers that held them (a worker that joined after the scatter holds
+            # none): send them once more and resubmit; the other tasks of the lost scatter arrive here in turn.
+            fut.release()
+            if sent == len(shared):
+                if len(shared) > retries:
+                    raise SchedulerError("the Dask workers keep losing the build's inputs") from None
+                shared.append(client.scatter(inp, broadcast=True, hash=False))
+            submit(i)
+            continue
         fut.release()
         while next_take in finished:
             for tables in finished.pop(next_take):

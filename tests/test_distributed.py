@@ -286,3 +286,23 @@ def test_mg_build_scheduler_writes_the_same_cache_entry(shared_bvh, tmp_path, ca
         (manifest,) = cache.glob("db-*.json")
         entries[name] = load_database(cache, manifest.stem[3:])
     assert_same_candidates(entries["single"], entries["dask"])
+
+
+def test_lost_inputs_are_sent_again(client, inputs, forces, reference, monkeypatch):
+    """When the scattered inputs are lost (their workers died; here: cancelled), the tasks that needed them are
+    resubmitted with a fresh scatter, and the result is unchanged."""
+    scatter = client.scatter
+    calls = []
+
+    def losing_scatter(*args, **kwargs):
+        fut = scatter(*args, **kwargs)
+        calls.append(fut)
+        if len(calls) == 1:
+            client.cancel(fut)
+        return fut
+
+    monkeypatch.setattr(client, "scatter", losing_scatter)
+    got = build_from_arrays_distributed(*inputs[2], client=client, block=BLOCK, task_pairs=4 * BLOCK * BLOCK,
+                                        **forces)
+    assert len(calls) == 2
+    assert_same_candidates(reference, got)
