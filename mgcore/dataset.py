@@ -28,6 +28,7 @@ from mgcore import retarget
 from mgcore import trim as trimming
 from mgcore.bvh import BVHError, BVHFile, Skeleton, find_bvh_files, read_bvh
 from mgcore.kinematics import euler_to_quat, forward_kinematics, resample, rest_pose_positions
+from mgcore.validate import ValidationError, check_memory, format_bytes
 
 # metres per file unit, by name (METHOD.md §5: CMU is (1/0.45)·2.54/100).
 UNIT_CANDIDATES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.056444}
@@ -193,6 +194,20 @@ def rest_extent(skeleton: Skeleton) -> float:
     return float(np.max(rest.max(axis=0) - rest.min(axis=0)))
 
 
+def check_scale(result, scale, *, force: bool = False, option: str = "--scale") -> None:
+    """With an explicit `scale`, every group's skeleton must come out a plausible human (1.2-2.2 m) unless
+    `force`: `mg info DIR --scale 1000` on a metre file would make a 1,600 m person."""
+    if scale is None or force:
+        return
+    lo, hi = HUMAN_HEIGHT_RANGE_M
+    for g in getattr(result, "groups", result):
+        h = rest_extent(g.skeleton)  # the group's offsets are in metres
+        if not lo <= h <= hi:
+            raise ValidationError(f"{option} {scale:g} makes group {g.id} ({g.clip_names[0]}) {h:.3g} m tall, not a "
+                                  f"human {lo:g}-{hi:g} m; use {option} {scale * (1.75 / h):.3g} for 1.75 m, leave "
+                                  "it out to detect the unit, or add --force")
+
+
 def detect_scale(skeleton: Skeleton) -> tuple[float, float]:
     """(metres per unit, rest extent in file units). Raises ValueError when no candidate unit gives a human size."""
     extent = rest_extent(skeleton)
@@ -350,12 +365,8 @@ def _check_size(root: Path, plans, fps: float, max_memory_bytes: float | None) -
             if fps else f"{root}: {frames:,} frames")
     hint = f"lower --fps (the clips are {', '.join(f'{r:g}' for r in sorted(native))} fps; 30 is the default)"
     if max_memory_bytes is None:
-        from mgcore.validate import check_memory
-
         check_memory(need, what, hint)
     elif need > max_memory_bytes:
-        from mgcore.validate import format_bytes
-
         raise ValueError(f"{what} needs about {format_bytes(need)}, more than the limit of "
                          f"{format_bytes(max_memory_bytes)}; {hint}")
 

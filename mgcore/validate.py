@@ -4,6 +4,8 @@ raises ValidationError with one line that names the option, what it got and what
 Pure stdlib + numpy (no GL, no loading): `app/` and `mgcore/cli/` call the same functions, so `mg walk --seed -1`,
 `mg record --seed -1` and `mg view --seed -1` answer the same line. Resource guards (`check_memory`,
 `check_window`, `check_frames`) estimate memory before large work and refuse naming the option that lowers it.
+A leaf of the package (it imports no mgcore module); the check that needs loaded skeletons, `--scale` giving a
+plausible human, is `mgcore.dataset.check_scale`.
 """
 
 from __future__ import annotations
@@ -259,22 +261,6 @@ def check_group(result, group_id):
 def check_scale_value(scale, option: str = "--scale") -> float | None:
     """The --scale number itself: None (detect) or finite > 0 metres per file unit."""
     return check_positive(scale, option, unit="m per file unit", allow_none=True)
-
-
-def check_scale(result, scale, *, force: bool = False, option: str = "--scale") -> None:
-    """With an explicit `scale`, every group's skeleton must come out a plausible human (1.2-2.2 m) unless
-    `force`: `mg info DIR --scale 1000` on a metre file would make a 1,600 m person."""
-    if scale is None or force:
-        return
-    from mgcore.dataset import HUMAN_HEIGHT_RANGE_M, rest_extent
-
-    lo, hi = HUMAN_HEIGHT_RANGE_M
-    for g in getattr(result, "groups", result):
-        h = rest_extent(g.skeleton)  # the group's offsets are in metres
-        if not lo <= h <= hi:
-            raise ValidationError(f"{option} {scale:g} makes group {g.id} ({g.clip_names[0]}) {h:.3g} m tall, not a "
-                                  f"human {lo:g}-{hi:g} m; use {option} {scale * (1.75 / h):.3g} for 1.75 m, leave "
-                                  "it out to detect the unit, or add --force")
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -122,3 +122,27 @@ def test_loader_options_are_checked_and_recorded(shared_bvh):
     result = load_motions(shared_bvh / "games105" / "idle.bvh", fps=30, trim="none", root_offset="add")
     assert result.options == {"fps": 30, "scale": None, "trim": "none", "root_offset": "add", "group_by": "names"}
     assert result.groups[0].load_options == {"trim": "none", "root_offset": "add", "group_by": "names"}
+
+
+def test_scale_must_give_a_plausible_human(games105_30fps):
+    from mgcore.dataset import LoadResult, check_scale, rest_extent
+    from mgcore.validate import ValidationError
+
+    result = LoadResult(groups=[games105_30fps], errors=[], root="games105")
+    check_scale(result, None)  # detected: already checked by the loader
+    h = rest_extent(games105_30fps.skeleton)
+    assert 1.2 <= h <= 2.2
+    # An explicit scale that made the loaded skeleton 1,000x too tall: refused, with a scale that would fit.
+    big = LoadResult(groups=[_scaled(games105_30fps, 1000.0)], errors=[], root="x")
+    with pytest.raises(ValidationError) as e:
+        check_scale(big, 1000.0)
+    msg = str(e.value)
+    assert "\n" not in msg and "--force" in msg and "m tall" in msg
+    check_scale(big, 1000.0, force=True)
+
+
+def _scaled(group, factor):
+    import dataclasses
+
+    sk = dataclasses.replace(group.skeleton, offsets=group.skeleton.offsets * factor)
+    return dataclasses.replace(group, skeleton=sk)

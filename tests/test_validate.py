@@ -117,28 +117,6 @@ def test_group_unknown_id_lists_the_groups():
     assert "--group 5" in msg and "0 (" in msg and "1 (" in msg
 
 
-def test_scale_must_give_a_plausible_human(games105_30fps):
-    from mgcore.dataset import LoadResult, rest_extent
-
-    result = LoadResult(groups=[games105_30fps], errors=[], root="games105")
-    v.check_scale(result, None)  # detected: already checked by the loader
-    h = rest_extent(games105_30fps.skeleton)
-    assert 1.2 <= h <= 2.2
-    # An explicit scale that made the loaded skeleton 1,000x too tall: refused, with a scale that would fit.
-    big = LoadResult(groups=[_scaled(games105_30fps, 1000.0)], errors=[], root="x")
-    with pytest.raises(ValidationError) as e:
-        v.check_scale(big, 1000.0)
-    assert "--force" in one_line(e) and "m tall" in str(e.value)
-    v.check_scale(big, 1000.0, force=True)
-
-
-def _scaled(group, factor):
-    import dataclasses
-
-    sk = dataclasses.replace(group.skeleton, offsets=group.skeleton.offsets * factor)
-    return dataclasses.replace(group, skeleton=sk)
-
-
 def test_scale_value():
     assert v.check_scale_value(None) is None
     for bad in (0, -1, float("nan")):

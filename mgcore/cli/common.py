@@ -68,7 +68,7 @@ def load(args: argparse.Namespace, *, quiet: bool = False, allow_empty: bool = F
     reported one line each on stderr (`quiet`: the caller reports them). None loadable is an error, after every bad
     file's reason, unless `allow_empty` (the caller reports the empty result, e.g. `mg info --json`)."""
     from mgcore.bvh import BVHError
-    from mgcore.dataset import load_motions
+    from mgcore.dataset import check_scale, load_motions
 
     path = data_dir(args)
     try:
@@ -90,7 +90,7 @@ def load(args: argparse.Namespace, *, quiet: bool = False, allow_empty: bool = F
                 print(f"skipped {err}", file=sys.stderr)
         bad = f" ({len(result.errors)} bad files, reasons above)" if result.errors else ""
         raise CLIError(f"{path}: no loadable BVH clip{bad}")
-    validate.check_scale(result, args.scale, force=getattr(args, "force", False))
+    check_scale(result, args.scale, force=getattr(args, "force", False))
     if getattr(args, "group", None) is not None:
         validate.check_group(result, args.group)  # every command: an unknown id is an error listing the groups
     return result
