@@ -1079,7 +1079,7 @@ def block_candidates(inp: KernelInputs, rows: tuple[int, int], cols: tuple[int, 
         s0, s1 = offsets[n], offsets[n + 1]
         _candidate_rows(*args, rclip[r0:r1], cclip[e0:], rframe[r0:r1], cframe[e0:], capv, c0 - r0, c1 - r0,
                         max(lo_c - e0, 0), hi_c - e0, idx[s0:s1], val[s0:s1], counts[n], symmetric,
-                        colc if e0 == 0 else np.ascontiguousarray(colc[:, e0:]), *_candidate_scratch(side[:, e0:]))
+                        np.ascontiguousarray(colc[:, e0:]), *_candidate_scratch(side[:, e0:]))  # no copy at e0 = 0
 
     try:
         workspace.map(run, list(range(len(chunks))))

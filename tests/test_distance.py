@@ -491,4 +491,4 @@ def test_diagonal_tiles_skip_their_lower_left_without_changing_the_candidates(mo
 
     monkeypatch.setattr(distance.Workspace, "thread_grams", nan_grams)
     got = build_from_arrays(pos, w, ranges, k, lin, ang, block=512)
-    assert_same_candidates(want, got.candidates, min_len=20)
+    assert_same_candidates(want, got.candidates, min_len=21)
