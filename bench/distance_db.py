@@ -14,8 +14,9 @@
    2 GB budget);
 5. mg's time on the 6 GAMES-105 clips at 30 fps (fairmotion's motion graph: 11–20 s on them);
 6. first-run latency: `mg build` of the built-in data set in a fresh process with an empty numba cache and an empty
-   database cache (what a new user or a fresh CI machine pays), against the same with a warm numba cache, and the
-   CPU seconds numba spends compiling each kernel in the first (numba's compile events).
+   database cache, with the streaming kernel that `pip install` compiled (what a new user or a fresh CI machine
+   pays), and without it (compiled by the first build, loaded by the next), with numba's compile events; and the
+   seconds `pip install` spends compiling the kernel.
 
     python bench/distance_db.py [--data DIR] [--synthetic-frames 50000] [--skip-synthetic] [--skip-first-run] [--json]
 """
@@ -169,7 +170,8 @@ def case_synthetic(data: Path, frames: int) -> dict:
 
 
 # `mg build` with numba's compile events recorded: {function: CPU seconds of its compile (its thread), nested
-# compiles included} written as JSON to argv[1]; the rest of argv goes to mg.
+# compiles included} written as JSON to argv[1]; argv[2] the folder of the installed kernel ("" = the package's,
+# `mgcore.distance.AOT_INSTALLED`); the rest of argv goes to mg.
 _COMPILE_PROBE = """
 import json, sys, time
 from numba.core import event
@@ -181,35 +183,53 @@ class Probe(event.Listener):
         name = e.data["dispatcher"].py_func.__module__ + "." + e.data["dispatcher"].py_func.__qualname__
         times[name] = times.get(name, 0.0) + time.thread_time() - stack.pop()
 event.register("numba:compile", Probe())
+from mgcore import distance
 from mgcore.cli import main
 log = sys.argv[1]
-rc = main(sys.argv[2:])
+distance.AOT_INSTALLED = sys.argv[2] or distance.AOT_INSTALLED
+rc = main(sys.argv[3:])
 open(log, "w").write(json.dumps(times))
 sys.exit(rc)
 """
 
 
 def first_run() -> dict:
-    """`mg build` of the built-in data set in fresh processes: empty numba cache + empty database cache (a new
-    user), then warm numba cache + empty database cache (every later build of new data). `compile_cpu_s`: CPU
-    seconds of each mgcore kernel's numba compile in the first (nested compiles included)."""
-    out = {}
-    with tempfile.TemporaryDirectory() as numba_dir:
-        for name in ("empty_numba_cache_s", "warm_numba_cache_s"):
-            with tempfile.TemporaryDirectory() as cache_dir:
-                env = {**os.environ, "NUMBA_CACHE_DIR": numba_dir, "MG_CACHE_DIR": cache_dir}
+    """`mg build` of the built-in data set in fresh processes, each with an empty database cache:
+    - `installed_kernel_s`: a fresh install (the streaming kernel `pip install` compiled, mgcore/_aot/) with an empty
+      numba cache: what a new user or a fresh CI machine pays;
+    - `no_installed_kernel_s`: the same without the installed kernel (an install that could not compile it): the
+      first build compiles it (`compile_cpu_s`: CPU seconds of each mgcore kernel's numba compile, nested compiles
+      included) and saves it beside numba's cache; `saved_kernel_s`: the next build, which loads the saved one;
+    - `install_compile_s`: what `pip install` spends compiling the kernel (`distance.compile_stream_kernel`, a fresh
+      process)."""
+    from mgcore import aot, distance
+
+    installed = os.path.join(distance.AOT_INSTALLED, distance.AOT_KERNEL + aot.SUFFIX)
+    out = {"installed_kernel_current": aot.read(installed, aot.fingerprint(distance._AOT_SOURCES)) is not None}
+    with tempfile.TemporaryDirectory() as empty, tempfile.TemporaryDirectory() as numba_dir:
+        cases = (("installed_kernel_s", "", empty), ("no_installed_kernel_s", empty, numba_dir),
+                 ("saved_kernel_s", empty, numba_dir))
+        for name, folder, numba_cache in cases:
+            with tempfile.TemporaryDirectory() as cache_dir, tempfile.TemporaryDirectory() as fresh_numba:
+                env = {**os.environ, "NUMBA_CACHE_DIR": fresh_numba if name == "installed_kernel_s" else numba_cache,
+                       "MG_CACHE_DIR": cache_dir}
                 log = Path(cache_dir) / "compile.json"
                 t0 = time.perf_counter()
-                proc = subprocess.run([sys.executable, "-c", _COMPILE_PROBE, str(log), "build", "--json"], env=env,
-                                      cwd=ROOT, capture_output=True, text=True, check=True)
+                proc = subprocess.run([sys.executable, "-c", _COMPILE_PROBE, str(log), folder, "build", "--json"],
+                                      env=env, cwd=ROOT, capture_output=True, text=True, check=True)
                 out[name] = time.perf_counter() - t0
                 info = json.loads(proc.stdout)
                 out["pairs"] = info["pairs"]
                 out[name.replace("_s", "_build_s")] = info["seconds"]
-                if name == "empty_numba_cache_s":
-                    times = json.loads(log.read_text())
-                    out["compile_cpu_s"] = {k.split(".")[-1]: round(v, 3) for k, v in times.items()
-                                            if k.startswith("mgcore.")}
+                times = json.loads(log.read_text())
+                out[name.replace("_s", "_compile_cpu_s")] = {k.split(".")[-1]: round(v, 3)
+                                                             for k, v in times.items() if k.startswith("mgcore.")}
+        with tempfile.TemporaryDirectory() as folder, tempfile.TemporaryDirectory() as numba_cache:
+            code = "import sys; from mgcore import distance; distance.compile_stream_kernel(sys.argv[1])"
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code, folder], env={**os.environ, "NUMBA_CACHE_DIR": numba_cache},
+                           cwd=ROOT, check=True)
+            out["install_compile_s"] = time.perf_counter() - t0
     out["load_avg"] = os.getloadavg()
     return out
 
@@ -382,9 +402,13 @@ def main() -> int:
           "(fairmotion's motion graph: 11-20 s)")
     if "first_run" in res:
         f = res["first_run"]
-        print(f"6. first run, `mg build` of the built-in set ({f['pairs']:,} pairs) in a fresh process: empty numba "
-              f"cache {f['empty_numba_cache_s']:.2f} s, warm numba cache {f['warm_numba_cache_s']:.2f} s "
-              f"(load average {f['load_avg'][0]:.1f}); numba compile CPU s per kernel {f['compile_cpu_s']}")
+        print(f"6. first run, `mg build` of the built-in set ({f['pairs']:,} pairs) in a fresh process, empty numba "
+              f"and database caches: fresh install {f['installed_kernel_s']:.2f} s (installed kernel current: "
+              f"{f['installed_kernel_current']}, numba compiles {f['installed_kernel_compile_cpu_s']}); without the "
+              f"installed kernel {f['no_installed_kernel_s']:.2f} s (numba compile CPU s per kernel "
+              f"{f['no_installed_kernel_compile_cpu_s']}), the next build with the kernel it saved "
+              f"{f['saved_kernel_s']:.2f} s; `pip install` compiles the kernel in {f['install_compile_s']:.1f} s "
+              f"(load average {f['load_avg'][0]:.1f})")
     return 0
 
 

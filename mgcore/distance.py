@@ -55,6 +55,7 @@ Public pieces, usable without loaders (e.g. from dask workers): `prepare_kernel`
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -83,7 +84,7 @@ _set_numba_cache_dir()
 import numba as nb  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mgcore import tiling  # noqa: E402
+from mgcore import aot, tiling  # noqa: E402
 
 FIELDS = ("D", "theta", "x0", "z0", "lin", "ang", "force", "torque")
 VECTOR_FIELDS = ("lin", "ang", "force", "torque")  # per-frame vectors: p, L, F_grf, τ
@@ -688,6 +689,45 @@ def _candidate_rows(gxz, gs, gy, a_sx, a_sz, a_self, b_sx, b_sz, b_self, row_ok,
     counts[1] = n_m
 
 
+_CANDIDATE_ROWS_ARGS = aot.signature(
+    "gxz gs gy: f8[2]; a_sx a_sz a_self b_sx b_sz b_self: f8[1]; row_ok col_ok: ?[1]; va vb: f8[3]; "
+    "va_self vb_self: f8[2]; k km: i8; mx mz: f8; row_clip col_clip row_frame col_frame: i8[1]; caps: f8[1]; "
+    "o0 o1 c_lo c_hi: i8; out_idx: i8[3]; out_val: f8[3]; counts: i8[1]; symmetric: ?; colc: f8[2]; sums: f8[3]; "
+    "ring: f4[3]; flags: ?[2]")
+AOT_KERNEL = "candidate_rows"
+AOT_INSTALLED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "_aot")  # written by `pip install`
+_AOT_SOURCES = (os.path.abspath(__file__), os.path.abspath(aot.__file__))  # the kernel's source: its fingerprint
+
+
+def aot_cache_dir() -> str:
+    """Where a process that had to compile the streaming kernel saves it for the next: beside numba's cache."""
+    return os.path.join(os.environ["NUMBA_CACHE_DIR"], "mg-aot")
+
+
+def compile_stream_kernel(folder: str) -> str:
+    """Compile the streaming pass ahead of time into `folder` (what `pip install` runs); returns the file's path."""
+    obj, symbol, externals = aot.compile_object(_candidate_rows, _CANDIDATE_ROWS_ARGS)
+    path = os.path.join(folder, AOT_KERNEL + aot.SUFFIX)
+    aot.save(path, aot.header(obj, symbol, externals, aot.fingerprint(_AOT_SOURCES)), obj)
+    return path
+
+
+@functools.cache
+def stream_kernel():
+    """The streaming pass `_candidate_rows` as machine code (`mgcore.aot`): the installed file, or the one a
+    previous process saved, or compiled now and saved; numba's JIT dispatcher only if that fails (with a warning).
+    Memoised: one load per process."""
+    try:
+        return aot.native_kernel(AOT_KERNEL, _candidate_rows, _CANDIDATE_ROWS_ARGS, _AOT_SOURCES, AOT_INSTALLED,
+                                 aot_cache_dir())
+    except Exception as exc:  # noqa: BLE001 (numba internals moved, no libm symbol, ...): the JIT still works
+        import warnings
+
+        warnings.warn(f"mg: the ahead-of-time streaming kernel is unavailable ({exc}); using numba's JIT",
+                      RuntimeWarning, stacklevel=2)
+        return _candidate_rows
+
+
 @nb.njit(nogil=True, cache=True, error_model="numpy")
 def _dense_rows(gxz, gs, gy, a_sx, a_sz, a_self, b_sx, b_sz, b_self, row_ok, col_ok, va, vb, va_self, vb_self,
                 k, km, mx, mz, r0, r1, out):  # pragma: no cover
@@ -1058,6 +1098,7 @@ def block_candidates(inp: KernelInputs, rows: tuple[int, int], cols: tuple[int, 
     bc = slice(hc[0], hc[1] + k - 1)
     b_xz_t, b_zx_t, b_y_t = inp.b_xz[bc].T, inp.b_zx[bc].T, inp.b_y[bc].T
     colc, side = _column_inputs(inp, hc, cclip)
+    kernel = stream_kernel()
 
     def run(n):
         """One chunk on a worker thread: its own Gram rows (single-threaded BLAS), then the streaming pass."""
@@ -1077,7 +1118,7 @@ def block_candidates(inp: KernelInputs, rows: tuple[int, int], cols: tuple[int, 
         np.matmul(inp.a_y[ar], b_y_t[:, e0:], out=grams[2])
         args = _block_args(inp, (g0, g1), (hc[0] + e0, hc[1]), grams)
         s0, s1 = offsets[n], offsets[n + 1]
-        _candidate_rows(*args, rclip[r0:r1], cclip[e0:], rframe[r0:r1], cframe[e0:], capv, c0 - r0, c1 - r0,
+        kernel(*args, rclip[r0:r1], cclip[e0:], rframe[r0:r1], cframe[e0:], capv, c0 - r0, c1 - r0,
                         max(lo_c - e0, 0), hi_c - e0, idx[s0:s1], val[s0:s1], counts[n], symmetric,
                         np.ascontiguousarray(colc[:, e0:]), *_candidate_scratch(side[:, e0:]))  # no copy at e0 = 0
 

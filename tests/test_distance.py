@@ -492,3 +492,62 @@ def test_diagonal_tiles_skip_their_lower_left_without_changing_the_candidates(mo
     monkeypatch.setattr(distance.Workspace, "thread_grams", nan_grams)
     got = build_from_arrays(pos, w, ranges, k, lin, ang, block=512)
     assert_same_candidates(want, got.candidates, min_len=21)
+
+
+@pytest.mark.parametrize("pairing", ["corresponding", "endpoints"])
+def test_native_stream_kernel_equals_numbas_jit(pairing, monkeypatch):
+    """The streaming pass as machine code (`stream_kernel`: installed, saved or compiled) and numba's JIT dispatcher
+    of the same kernel give the same candidate tables, every field bit for bit."""
+    from mgcore import aot, distance
+
+    assert isinstance(distance.stream_kernel(), aot.NativeKernel)
+    pos, w, ranges, lin, ang = random_walk([45, 38, 52, 41], n_points=6, seed=5)
+    force, torque = random_forces(len(pos), seed=5)
+    kw = dict(force=force, torque=torque, block=33, momentum_pairing=pairing)
+    native = build_from_arrays(pos, w, ranges, 4, lin, ang, **kw)
+    monkeypatch.setattr(distance, "stream_kernel", lambda: distance._candidate_rows)
+    jit = build_from_arrays(pos, w, ranges, 4, lin, ang, **kw)
+    for kind in CANDIDATE_KINDS:
+        a, b = native.candidates[kind].arrays(), jit.candidates[kind].arrays()
+        assert len(native.candidates[kind]) > 20
+        for name in a:
+            assert np.array_equal(a[name], b[name]), (kind, name)
+
+
+def test_first_build_with_the_installed_kernel_compiles_nothing(tmp_path):
+    """What a fresh install's first `mg build` does: with the kernel file `pip install` put beside the package (or,
+    when an edit made that one stale, one compiled here) and an empty numba cache, building the built-in set
+    compiles no numba kernel and saves no kernel file."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from mgcore import aot, distance
+
+    installed = distance.AOT_INSTALLED
+    if aot.read(os.path.join(installed, distance.AOT_KERNEL + aot.SUFFIX), aot.fingerprint(distance._AOT_SOURCES)) \
+            is None:
+        installed = str(tmp_path / "installed")
+        distance.compile_stream_kernel(installed)
+    script = (
+        "import json, sys\n"
+        "from numba.core import event\n"
+        "compiled = []\n"
+        "class Compiles(event.Listener):\n"
+        "    def on_start(self, e): compiled.append(str(e.data.get('dispatcher')))\n"
+        "    def on_end(self, e): pass\n"
+        "event.register('numba:compile', Compiles())\n"
+        "from mgcore import distance\n"
+        "from mgcore.cli import main\n"
+        "distance.AOT_INSTALLED = sys.argv[1]\n"
+        "main(['build', sys.argv[2], '--json'])\n"
+        "print(json.dumps({'compiled': compiled, 'kernel': type(distance.stream_kernel()).__name__}))\n")
+    numba_cache = tmp_path / "numba"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(numba_cache), "MG_CACHE_DIR": str(tmp_path / "mg")}
+    clips = Path(__file__).resolve().parents[1] / "assets" / "clips"
+    out = subprocess.run([sys.executable, "-c", script, installed, str(clips)], env=env, capture_output=True,
+                         text=True, check=True).stdout
+    report = json.loads(out.strip().splitlines()[-1])
+    assert report == {"compiled": [], "kernel": "NativeKernel"}
+    assert not (numba_cache / "mg-aot").exists()  # aot_cache_dir(): nothing compiled, nothing saved
