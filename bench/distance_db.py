@@ -202,10 +202,9 @@ def first_run() -> dict:
       included) and saves it beside numba's cache; `saved_kernel_s`: the next build, which loads the saved one;
     - `install_compile_s`: what `pip install` spends compiling the kernel (`distance.compile_stream_kernel`, a fresh
       process)."""
-    from mgcore import aot, distance
+    from mgcore import distance
 
-    installed = os.path.join(distance.AOT_INSTALLED, distance.AOT_KERNEL + aot.SUFFIX)
-    out = {"installed_kernel_current": aot.read(installed, aot.fingerprint(distance._AOT_SOURCES)) is not None}
+    out = {"installed_kernel_current": distance.installed_stream_kernel() is not None}
     with tempfile.TemporaryDirectory() as empty, tempfile.TemporaryDirectory() as numba_dir:
         cases = (("installed_kernel_s", "", empty), ("no_installed_kernel_s", empty, numba_dir),
                  ("saved_kernel_s", empty, numba_dir))

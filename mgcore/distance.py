@@ -48,6 +48,11 @@ Error analysis (why float64 where it is and float32 where it is).
   fields), so a candidate's stored values are the ones it was selected on. float32 is thus used for storage and
   comparisons, where its 6e-8 rounding is far below the 1e-4 tolerance; float64 where cancellation needs it.
 
+Compiled ahead of time. `_candidate_rows` runs as machine code that `pip install` compiled (`stream_kernel`,
+`mgcore.aot`): a fresh install's first build pays no numba compile (4–5 s of CPU). The code is numba's own for this
+kernel, so the floats are those of numba's JIT (tested against the dispatcher); a kernel file that does not fit this
+process is compiled again and saved beside numba's cache.
+
 Public pieces, usable without loaders (e.g. from dask workers): `prepare_kernel` → `KernelInputs` (picklable arrays),
 `block_candidates` (one tile of a `mgcore.tiling` plan), `merge_candidates`, `compute_block` (dense fields of a block),
 `extract_candidates` (minima of dense fields), and the per-pair reference `pair_distance`.
@@ -710,6 +715,13 @@ def compile_stream_kernel(folder: str) -> str:
     path = os.path.join(folder, AOT_KERNEL + aot.SUFFIX)
     aot.save(path, aot.header(obj, symbol, externals, aot.fingerprint(_AOT_SOURCES)), obj)
     return path
+
+
+def installed_stream_kernel() -> str | None:
+    """The path of the streaming kernel `pip install` compiled (`AOT_INSTALLED`) if it fits this process (its sources,
+    numba, CPU: `aot.fingerprint`) and is whole, else None (then the first build compiles it)."""
+    path = os.path.join(AOT_INSTALLED, AOT_KERNEL + aot.SUFFIX)
+    return path if aot.read(path, aot.fingerprint(_AOT_SOURCES)) is not None else None
 
 
 @functools.cache

@@ -523,11 +523,10 @@ def test_first_build_with_the_installed_kernel_compiles_nothing(tmp_path):
     import subprocess
     import sys
 
-    from mgcore import aot, distance
+    from mgcore import distance
 
     installed = distance.AOT_INSTALLED
-    if aot.read(os.path.join(installed, distance.AOT_KERNEL + aot.SUFFIX), aot.fingerprint(distance._AOT_SOURCES)) \
-            is None:
+    if distance.installed_stream_kernel() is None:  # an edit since the install made it stale
         installed = str(tmp_path / "installed")
         distance.compile_stream_kernel(installed)
     script = (

@@ -1,5 +1,6 @@
-"""The wheel is a working install: it carries the shaders and the built-in clips (package data `mg_data`), and the
-installed `mg` runs `--version`, `info` on the built-in data and a headless `record` from an unrelated folder.
+"""The wheel is a working install: it carries the shaders, the built-in clips (package data `mg_data`) and the
+streaming kernel compiled ahead of time, and the installed `mg` runs `--version`, `info` and a first `build` (no
+compile) on the built-in data and a headless `record` from an unrelated folder.
 
 The source is copied first (the build writes build/ and *.egg-info beside pyproject.toml), the wheel is built with
 `pip wheel . --no-deps` and installed into a fresh venv that sees this interpreter's packages
@@ -36,7 +37,7 @@ def installed(tmp_path_factory):
     base = tmp_path_factory.mktemp("packaging")
     src = base / "src"
     src.mkdir()
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "build")
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "build", "_aot")  # the build makes _aot
     for name in SOURCES:
         path = ROOT / name
         if path.is_dir():
@@ -76,6 +77,21 @@ def test_wheel_holds_shaders_and_builtin_clips(installed):
     modules = {p.relative_to(ROOT).as_posix() for pkg in ("mgcore", "app") for p in (ROOT / pkg).rglob("*.py")
                if "__pycache__" not in p.parts}
     assert modules <= names, sorted(modules - names)
+    # The build backend (mgcore/_install.py) compiled the streaming kernel into it.
+    assert "mgcore/_aot/candidate_rows.mgk" in names
+
+
+def test_installed_kernel_fits_and_the_first_build_compiles_nothing(installed):
+    """The wheel's kernel is current for the installed sources, so the installed mg's first build (empty numba
+    cache) saves no kernel of its own."""
+    bin_dir, _, elsewhere, env = installed
+    numba_cache = elsewhere / "numba-cache"
+    env = {**env, "NUMBA_CACHE_DIR": str(numba_cache)}
+    code = "from mgcore import distance; print(distance.installed_stream_kernel())"
+    path = _run([str(bin_dir / "python"), "-c", code], cwd=elsewhere, env=env).stdout.strip()
+    assert Path(path).resolve().is_relative_to(bin_dir.parent.resolve()), path
+    _run([str(bin_dir / "mg"), "build", "--json"], cwd=elsewhere, env=env)
+    assert not (numba_cache / "mg-aot").exists()
 
 
 def test_installed_mg_runs_from_another_folder(installed):
