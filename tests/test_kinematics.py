@@ -38,6 +38,21 @@ def test_euler_order_is_composition_in_listed_order(a, order):
     np.testing.assert_allclose(quat_to_matrix(euler_to_quat(np.array(a), order)), expected, atol=1e-12)
 
 
+@pytest.mark.parametrize("order", ["ZXY", "ZYX", "XYZ", "XZY", "YXZ", "YZX", "zxy", "Z", "XY", ""])
+def test_euler_to_quat_is_scipys_from_euler(order):
+    """The vectorised product equals scipy's Rotation.from_euler (intrinsic, degrees) on a frames × joints array,
+    zeros, right angles and whole turns included (to the bit with scipy 1.17; within 1e-15 asked here)."""
+    rng = np.random.default_rng(3)
+    a = rng.uniform(-720, 720, size=(500, 7, len(order)))
+    a[:50] = np.round(a[:50] / 90) * 90
+    a[50:60] = 0.0
+    got = euler_to_quat(a, order)
+    want = (Rotation.from_euler(order.upper(), a.reshape(-1, len(order)), degrees=True).as_quat() if order
+            else np.tile([0.0, 0.0, 0.0, 1.0], (a.shape[0] * a.shape[1], 1)))
+    assert got.shape == (500, 7, 4) and got.dtype == np.float64
+    np.testing.assert_allclose(got, want.reshape(500, 7, 4), rtol=0, atol=1e-15)
+
+
 @given(angles)
 @settings(max_examples=40, deadline=None)
 def test_euler_roundtrip(a):
