@@ -1131,8 +1131,8 @@ def block_candidates(inp: KernelInputs, rows: tuple[int, int], cols: tuple[int, 
         args = _block_args(inp, (g0, g1), (hc[0] + e0, hc[1]), grams)
         s0, s1 = offsets[n], offsets[n + 1]
         kernel(*args, rclip[r0:r1], cclip[e0:], rframe[r0:r1], cframe[e0:], capv, c0 - r0, c1 - r0,
-                        max(lo_c - e0, 0), hi_c - e0, idx[s0:s1], val[s0:s1], counts[n], symmetric,
-                        np.ascontiguousarray(colc[:, e0:]), *_candidate_scratch(side[:, e0:]))  # no copy at e0 = 0
+               max(lo_c - e0, 0), hi_c - e0, idx[s0:s1], val[s0:s1], counts[n], symmetric,
+               np.ascontiguousarray(colc[:, e0:]), *_candidate_scratch(side[:, e0:]))  # no copy at e0 = 0
 
     try:
         workspace.map(run, list(range(len(chunks))))

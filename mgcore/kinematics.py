@@ -33,19 +33,21 @@ def euler_to_quat(angles_deg: np.ndarray, order: str) -> np.ndarray:
     lead = angles.shape[:-1]
     if not order:
         return np.broadcast_to(IDENTITY_QUAT, (*lead, 4)).copy()
-    q = None
-    for n, axis in enumerate(order.upper()):
+    axes = order.upper()
+
+    def elementary(n: int) -> list:
         half = angles[..., n] / 2
         e = [0.0, 0.0, 0.0, np.cos(half)]
-        e["XYZ".index(axis)] = np.sin(half)
-        if q is None:
-            q = [np.broadcast_to(c, lead) for c in e]
-            continue
-        # q ⊗ e as scipy sums it: p_w·e_v + e_w·p_v + p_v × e_v, then p_w·e_w − p_v·e_v (zeros kept: same floats)
-        (px, py, pz, pw), (ex, ey, ez, ew) = q, e
-        q = [pw * ex + ew * px + (py * ez - pz * ey), pw * ey + ew * py + (pz * ex - px * ez),
-             pw * ez + ew * pz + (px * ey - py * ex), pw * ew - (px * ex + py * ey + pz * ez)]
-    return np.stack(np.broadcast_arrays(*q), axis=-1).astype(np.float64)
+        e["XYZ".index(axes[n])] = np.sin(half)
+        return e
+
+    px, py, pz, pw = elementary(0)
+    for n in range(1, len(axes)):
+        ex, ey, ez, ew = elementary(n)
+        # p ⊗ e as scipy sums it: p_w·e_v + e_w·p_v + p_v × e_v, then p_w·e_w − p_v·e_v (zeros kept: same floats)
+        px, py, pz, pw = (pw * ex + ew * px + (py * ez - pz * ey), pw * ey + ew * py + (pz * ex - px * ez),
+                          pw * ez + ew * pz + (px * ey - py * ex), pw * ew - (px * ex + py * ey + pz * ez))
+    return np.stack(np.broadcast_arrays(px, py, pz, pw), axis=-1)
 
 
 def quat_to_euler(quat: np.ndarray, order: str) -> np.ndarray:
