@@ -55,8 +55,8 @@ def load_group(path, fps):
     return g, mom, t1 - t0, time.perf_counter() - t1
 
 
-def warm_jit():
-    """Load (or compile, the first time ever) the numba kernel of a build; numba caches it on disk."""
+def warm_kernel():
+    """Load the build's streaming kernel (the installed one, or compiled and saved the first time: mgcore.aot)."""
     from mgcore.distance import build_from_arrays
 
     t0 = time.perf_counter()
@@ -110,7 +110,7 @@ def case_cmu131(data: Path) -> dict:
     from mgcore.distance import build_database
 
     g, mom, load_s, mom_s = load_group(data / "cmu131", 0)
-    jit_s = warm_jit()
+    kernel_load_s = warm_kernel()
     rss_before = peak_rss_mb()
     times, cpu = [], []
     db = None
@@ -135,7 +135,7 @@ def case_cmu131(data: Path) -> dict:
             "pairs_per_s": db.n_pairs / times[best], "cpu_ns_per_pair": cpu[best] / db.n_pairs * 1e9,
             "gram_cpu_s": gram_seconds(g, mom, db), "points": int(g.joint_mask.sum()),
             "candidates": {k: len(t) for k, t in db.candidates.items()},
-            "load_s": load_s, "momentum_s": mom_s, "jit_s": jit_s,
+            "load_s": load_s, "momentum_s": mom_s, "kernel_load_s": kernel_load_s,
             "build_and_save_s": cold_cached_s, "cached_load_s": warm_s, "cached": info2["cached"],
             "cache_bytes": cache_bytes, "load_avg": os.getloadavg(),
             "rss_before_build_mb": rss_before, "peak_rss_mb": peak_rss_mb()}
@@ -156,7 +156,7 @@ def case_synthetic(data: Path, frames: int) -> dict:
     k = default_window(g.fps)
     budget = 2e9
     block = tiling.plan_tiles(n, k, budget).tile
-    warm_jit()
+    warm_kernel()
     c0, t0 = time.process_time(), time.perf_counter()
     db = build_from_arrays(big_pos, np.ones(pos.shape[1]), ranges, k, np.concatenate([mom.linear] * reps),
                            np.concatenate([mom.angular] * reps), force=np.concatenate([mom.grf_n] * reps),
@@ -303,7 +303,7 @@ def machine_limits() -> dict:
 def games105(data: Path) -> dict:
     from mgcore.distance import build_database
 
-    warm_jit()
+    warm_kernel()
     t0 = time.perf_counter()
     g, mom, load_s, mom_s = load_group(data / "games105", 30)
     t1 = time.perf_counter()
@@ -377,9 +377,9 @@ def main() -> int:
           f"{c['momentum_pairing']} momentum: cold build {c['build_s']:.3f} s (of {runs}), "
           f"{c['pairs_per_s'] / 1e6:.1f} M pairs/s, {c['cpu_ns_per_pair']:.1f} ns CPU/pair; "
           f"candidates {c['candidates']}")
-    print(f"   (not in the build: load {c['load_s']:.2f} s, momentum {c['momentum_s']:.2f} s, numba cache load "
-          f"{c['jit_s']:.2f} s; build + save to an empty cache {c['build_and_save_s']:.2f} s, then a cached load "
-          f"{c['cached_load_s']:.2f} s; cache entry {c['cache_bytes'] / 1e6:.1f} MB)")
+    print(f"   (not in the build: load {c['load_s']:.2f} s, momentum {c['momentum_s']:.2f} s, kernel load "
+          f"{c['kernel_load_s']:.2f} s; build + save to an empty cache {c['build_and_save_s']:.2f} s, then a cached "
+          f"load {c['cached_load_s']:.2f} s; cache entry {c['cache_bytes'] / 1e6:.1f} MB)")
     ratio = nv["extrapolated_s"] / c["build_s"]
     print(f"2. naive per-pair loop: {nv['s_per_pair'] * 1e6:.1f} us/pair on {nv['sample']} random pairs → "
           f"{nv['extrapolated_s']:.0f} s for all pairs; mg is {ratio:,.0f}x faster")
