@@ -550,3 +550,22 @@ def test_first_build_with_the_installed_kernel_compiles_nothing(tmp_path):
     report = json.loads(out.strip().splitlines()[-1])
     assert report == {"compiled": [], "kernel": "NativeKernel"}
     assert not (numba_cache / "mg-aot").exists()  # aot_cache_dir(): nothing compiled, nothing saved
+
+
+def test_stream_kernel_falls_back_to_numbas_jit_with_a_warning(monkeypatch):
+    """Should compiling or loading the kernel ahead of time fail (numba's internals moved, a missing libm symbol),
+    builds still run, on numba's JIT dispatcher, and say so once."""
+    from mgcore import aot, distance
+
+    def broken(*a, **k):
+        raise RuntimeError("no MCJIT here")
+
+    monkeypatch.setattr(aot, "native_kernel", broken)
+    distance.stream_kernel.cache_clear()
+    try:
+        with pytest.warns(RuntimeWarning, match="no MCJIT here"):
+            assert distance.stream_kernel() is distance._candidate_rows
+        pos, w, ranges, lin, ang = random_walk([30, 34], n_points=5, seed=2)
+        assert len(build_from_arrays(pos, w, ranges, 4, lin, ang).candidates["pointcloud"]) > 0
+    finally:
+        distance.stream_kernel.cache_clear()  # the next test loads the native kernel again
