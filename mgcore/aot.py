@@ -167,10 +167,18 @@ def compile_object(kernel, args: tuple[Arg, ...]) -> tuple[bytes, str, list[str]
     return library.codegen._tm.emit_object(module), cf.native_name, externals
 
 
-def header(obj: bytes, symbol: str, externals: list[str], fp: dict) -> dict:
-    """A kernel file's JSON header: the fingerprint, the entry symbol, the external names and the object's hash."""
-    return {**fp, "symbol": symbol, "externals": externals, "object_sha256": hashlib.sha256(obj).hexdigest(),
+def kernel_path(folder: str, name: str) -> str:
+    """Where kernel `name` is saved in `folder`."""
+    return os.path.join(folder, name + SUFFIX)
+
+
+def compile_kernel(kernel, args: tuple[Arg, ...], fp: dict) -> tuple[dict, bytes]:
+    """`compile_object`, with the file header for fingerprint `fp`: (header, object), what `save` writes and `load`
+    links."""
+    obj, symbol, externals = compile_object(kernel, args)
+    head = {**fp, "symbol": symbol, "externals": externals, "object_sha256": hashlib.sha256(obj).hexdigest(),
             "object_bytes": len(obj)}
+    return head, obj
 
 
 def save(path: str, head: dict, obj: bytes) -> None:
@@ -231,13 +239,12 @@ def native_kernel(name: str, kernel, args: tuple[Arg, ...], sources: tuple[str, 
     in folder `cache`, else compiled now (numba, seconds) and saved to `cache` for the next process."""
     fp = fingerprint(sources)
     for folder in (installed, cache):
-        found = read(os.path.join(folder, name + SUFFIX), fp)
+        found = read(kernel_path(folder, name), fp)
         if found is not None:
             return load(name, args, *found)
-    obj, symbol, externals = compile_object(kernel, args)
-    head = header(obj, symbol, externals, fp)
+    head, obj = compile_kernel(kernel, args, fp)
     try:
-        save(os.path.join(cache, name + SUFFIX), head, obj)
+        save(kernel_path(cache, name), head, obj)
     except OSError:
         pass  # a read-only cache: the kernel still runs, the next process compiles it again
     return load(name, args, head, obj)

@@ -711,16 +711,15 @@ def aot_cache_dir() -> str:
 
 def compile_stream_kernel(folder: str) -> str:
     """Compile the streaming pass ahead of time into `folder` (what `pip install` runs); returns the file's path."""
-    obj, symbol, externals = aot.compile_object(_candidate_rows, _CANDIDATE_ROWS_ARGS)
-    path = os.path.join(folder, AOT_KERNEL + aot.SUFFIX)
-    aot.save(path, aot.header(obj, symbol, externals, aot.fingerprint(_AOT_SOURCES)), obj)
+    path = aot.kernel_path(folder, AOT_KERNEL)
+    aot.save(path, *aot.compile_kernel(_candidate_rows, _CANDIDATE_ROWS_ARGS, aot.fingerprint(_AOT_SOURCES)))
     return path
 
 
 def installed_stream_kernel() -> str | None:
     """The path of the streaming kernel `pip install` compiled (`AOT_INSTALLED`) if it fits this process (its sources,
     numba, CPU: `aot.fingerprint`) and is whole, else None (then the first build compiles it)."""
-    path = os.path.join(AOT_INSTALLED, AOT_KERNEL + aot.SUFFIX)
+    path = aot.kernel_path(AOT_INSTALLED, AOT_KERNEL)
     return path if aot.read(path, aot.fingerprint(_AOT_SOURCES)) is not None else None
 
 
