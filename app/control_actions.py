@@ -2,8 +2,8 @@
 (app/control_ui.py) and `mg record --script` actions: how the character is driven (random / path / goal / steer),
 the walker's minimum time between transitions and its footskate cleanup.
 
-The callbacks only edit the AppState; app/control_session.py turns it into mgcore.control requests once per frame.
-No ImGui here, so scripts are checked without it.
+The callbacks only edit the AppState; app/control_session.py turns it into mgcore.synthesis.control requests once per
+frame. No ImGui here, so scripts are checked without it.
 """
 
 from __future__ import annotations

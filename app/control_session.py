@@ -1,8 +1,8 @@
-"""The Control panel's requests, applied to the walk: an mgcore.control controller on the session's walker, and what
-the scene draws of it (the path or goal asked for, the planned route, the target point and the path error).
+"""The Control panel's requests, applied to the walk: an mgcore.synthesis.control controller on the session's walker,
+and what the scene draws of it (the path or goal asked for, the planned route, the target point and the path error).
 
-The planners live in mgcore.control (the app never plans): this module creates a controller for the mode in the
-AppState, hands it new goals, paths and directions when the state's control_version moves, tells it about graph
+The planners live in mgcore.synthesis.control (the app never plans): this module creates a controller for the mode in
+the AppState, hands it new goals, paths and directions when the state's control_version moves, tells it about graph
 swaps, and reads back its route, target and error once per frame for the overlays and the Control panel.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 
 from app.scene import GroundFlag, GroundLine
 from app.state import AppState
-from mgcore.control import nearest_on_polyline
+from mgcore.synthesis.control import nearest_on_polyline
 
 PATH_COLOR = (0.96, 0.96, 0.96, 1.0)     # the path asked for (and the stroke being drawn)
 FOLLOWED_COLOR = (0.95, 0.85, 0.35, 1.0)  # the polyline the planner follows: the path, corners rounded
@@ -82,7 +82,7 @@ class ControlDriver:
             return
         c = self.controller
         if c is None:   # one controller per walker; set_* retarget it and switch its mode
-            from mgcore.control import make_controller
+            from mgcore.synthesis.control import make_controller
 
             if mode == "goal":
                 c = make_controller("goal", self.graph, goal_xz=np.asarray(s.goal_xz, float))

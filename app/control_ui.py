@@ -2,7 +2,7 @@
 viewer's control input: goal clicks, path strokes, steering keys and the gamepad stick.
 
 As in app/ui.py, widgets and input only call the callbacks of app/control_actions.py, which edit the AppState;
-app/control_session.py turns the state into mgcore.control requests once per frame.
+app/control_session.py turns the state into mgcore.synthesis.control requests once per frame.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
-"""The walk's quality (mgcore.quality, METHOD.md §7: foot skate, continuity) while it plays.
+"""The walk's quality (mgcore.physics.quality, METHOD.md §7: foot skate, continuity) while it plays.
 
 The session appends each frame it pulls from the walker to a `FrameRing` (a few array writes under a lock); a
-`LiveQuality` measures a snapshot of the ring's newest frames with `mgcore.quality.measure_walk`: in the viewer on
-the session's background thread (app.session.LiveAverager, every 0.5 s; the render thread only reads `.result`), in
+`LiveQuality` measures a snapshot of the ring's newest frames with `mgcore.physics.quality.measure_walk`: in the viewer
+on the session's background thread (app.session.LiveAverager, every 0.5 s; the render thread only reads `.result`), in
 the recorder synchronously every `RECORD_EVERY` motion frames, so a recording stays deterministic. The app only
-gathers frames: every number comes from mgcore.quality.
+gathers frames: every number comes from mgcore.physics.quality.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ MAX_RING = 18000         # at most 10 min at 30 fps kept for a recording's final
 
 
 class FrameRing:
-    """The newest `capacity` walk frames (mgcore.walk.WalkFrame fields) and the walk indices of the walker's
-    transitions, as numpy rings; `snapshot(n)` copies the newest n in order, as a mgcore.walk.WalkFrames."""
+    """The newest `capacity` walk frames (mgcore.synthesis.walk.WalkFrame fields) and the walk indices of the walker's
+    transitions, as numpy rings; `snapshot(n)` copies the newest n in order, as a mgcore.synthesis.walk.WalkFrames."""
 
     def __init__(self, capacity: int, n_joints: int):
         self.capacity = int(capacity)
@@ -42,7 +42,7 @@ class FrameRing:
 
     def snapshot(self, n: int | None = None):
         """(WalkFrames of the newest min(n, held) frames, walk index of its first frame)."""
-        from mgcore.walk import WalkFrames
+        from mgcore.synthesis.walk import WalkFrames
 
         with self._lock:
             held = min(self.n, self.capacity)
@@ -66,9 +66,9 @@ class LiveQuality:
         self.error = ""
 
     def reference(self):
-        """The source clips' QualityReference, built once (mgcore.quality.source_reference)."""
+        """The source clips' QualityReference, built once (mgcore.physics.quality.source_reference)."""
         if self._reference is None:
-            from mgcore.quality import source_reference
+            from mgcore.physics.quality import source_reference
 
             self._reference = source_reference(self.data.group, self.data.body, momentum=self.data.momentum)
         return self._reference
@@ -76,7 +76,7 @@ class LiveQuality:
     def measure(self, n_frames: int | None = -1) -> dict:
         """measure_walk over the newest `n_frames` of the walk (-1: self.frames; None: all the ring holds); {} with
         fewer than 3 frames. Also stored in `result`."""
-        from mgcore.quality import measure_walk
+        from mgcore.physics.quality import measure_walk
 
         ring, log = self._get_state()
         frames, first = ring.snapshot(self.frames if n_frames == -1 else n_frames)

@@ -40,7 +40,7 @@ class SessionOptions:
     cache_dir: Path | None = None
     min_transition_s: float = 1.0   # the walker's minimum time between transitions
     cleanup: bool = True            # the walker's footskate cleanup
-    trim: str = "auto"              # mgcore.dataset.load_motions' trim, root_offset and group_by
+    trim: str = "auto"              # mgcore.motion.dataset.load_motions' trim, root_offset and group_by
     root_offset: str = "replace"
     group_by: str = "names"
 
@@ -50,11 +50,11 @@ class SessionOptions:
 @dataclass
 class LoadedData:
     folder: Path
-    result: object       # mgcore.dataset.LoadResult
-    group: object        # mgcore.dataset.MotionGroup
-    body: object         # mgcore.body.Body
-    momentum: object     # mgcore.body.Momentum
-    db: object           # mgcore.distance.GroupDatabase
+    result: object       # mgcore.motion.dataset.LoadResult
+    group: object        # mgcore.motion.dataset.MotionGroup
+    body: object         # mgcore.physics.body.Body
+    momentum: object     # mgcore.physics.body.Momentum
+    db: object           # mgcore.database.distance.GroupDatabase
     model: CharacterModel
     cache_hit: bool = False
 
@@ -71,9 +71,9 @@ def load_data(folder: Path, *, fps: float = 30.0, scale: float | None = None, gr
     distance database (`window`, `weights` as in `mg build`), through the cache unless `use_cache` is False.
     `build_in_child`: build a missing database in a child process (the viewer: its window stays responsive).
     `load_options`: load_motions' trim / root_offset / group_by (the child loads the same groups)."""
-    from mgcore.body import build_body, compute_momentum
-    from mgcore.bvh import BVHError
-    from mgcore.dataset import load_motions
+    from mgcore.motion.bvh import BVHError
+    from mgcore.motion.dataset import load_motions
+    from mgcore.physics.body import build_body, compute_momentum
 
     folder = Path(folder)
     if not folder.exists():
@@ -103,17 +103,18 @@ def load_data(folder: Path, *, fps: float = 30.0, scale: float | None = None, gr
 
 def _database(folder: Path, group, body, momentum, params: dict, cache_dir, use_cache: bool, progress: Progress,
               build_in_child: bool, load_options: dict):
-    """The group's distance database: from mgcore.cache (built and stored on a miss), or in memory without it."""
+    """The group's distance database: from mgcore.database.cache (built and stored on a miss), or in memory without
+    it."""
     def on_pairs(done: int, total: int) -> None:
         progress(0.1 + 0.9 * done / max(total, 1), f"building the distance database: {done:,}/{total:,} pairs")
 
     if not use_cache:
-        from mgcore.distance import build_database
+        from mgcore.database.distance import build_database
 
         progress(0.1, "building the distance database")
         return build_database(group, momentum, window=params["window"], weights=params["weights"], body=body,
                               progress=on_pairs), False
-    from mgcore.cache import CacheError, DatabaseParams, cache_root, group_key, load_database, load_or_build
+    from mgcore.database.cache import CacheError, DatabaseParams, cache_root, group_key, load_database, load_or_build
 
     db_params = DatabaseParams(**params)
     progress(0.1, "distance database: checking the cache")
@@ -156,8 +157,8 @@ def _build_in_child(folder: Path, group, db_params, cache_dir, on_pairs, load_op
 
 
 def _child_main(folder: str, group_id: int, db_params, cache_dir, messages, load_options: dict) -> None:
-    from mgcore.cache import load_or_build
-    from mgcore.dataset import load_motions
+    from mgcore.database.cache import load_or_build
+    from mgcore.motion.dataset import load_motions
 
     loaded = load_motions(folder, fps=db_params.fps, scale=db_params.scale, **load_options)
     groups = [g for g in loaded.groups if g.id == group_id]

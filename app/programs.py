@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from mgcore import resources
+from mgcore.base import resources
 
-# shaders/ in the source tree, the mg_data.shaders package in a wheel (mgcore.resources)
+# shaders/ in the source tree, the mg_data.shaders package in a wheel (mgcore.base.resources)
 SHADER_DIR = resources.shader_dir()
 
 

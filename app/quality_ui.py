@@ -1,4 +1,4 @@
-"""The Live panel's quality lines: the walk's foot skate and continuity (mgcore.quality numbers, measured by the
+"""The Live panel's quality lines: the walk's foot skate and continuity (mgcore.physics.quality numbers, measured by the
 session's background thread, app/live_quality.py), as text. Nothing is computed here."""
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ def _f(x, spec: str) -> str:
 
 
 def quality_lines(q: dict) -> list[tuple[str, bool]]:
-    """(text, warn) lines for a quality dict of mgcore.quality.measure_walk (+ seconds, transitions_per_s)."""
+    """(text, warn) lines for a quality dict of mgcore.physics.quality.measure_walk (+ seconds, transitions_per_s)."""
     if not q:
         return [("quality: measuring ...", False)]
     skate, src = q.get("foot_skate_m_s"), q.get("source_foot_skate_m_s")
@@ -39,6 +39,6 @@ def gui_quality(state: AppState) -> None:
     for text, warn in quality_lines(state.quality):
         wrapped_text(text, YELLOW if warn else None)
     if imgui.is_item_hovered():
-        imgui.set_tooltip("mgcore.quality (METHOD.md §7): MANN foot skate (m/s), mean over frames and feet; jumps are "
-                          "the mean per-transition max of root/COM |dv| and momentum |dp|, |dL| over the source clips' "
-                          "p99")
+        imgui.set_tooltip("mgcore.physics.quality (METHOD.md §7): MANN foot skate (m/s), mean over frames and feet; "
+                          "jumps are the mean per-transition max of root/COM |dv| and momentum |dp|, |dL| over the "
+                          "source clips' p99")

@@ -20,7 +20,7 @@ from app.control_actions import SCRIPT_CHECKS as CONTROL_CHECKS
 from app.live_quality import MAX_RING
 from app.loader import SessionOptions
 from app.state import MODES, SPEED_RANGE, AppState
-from mgcore.atomic import atomic_write_json
+from mgcore.base.atomic import atomic_write_json
 
 CONTROL_ACTIONS = tuple(CONTROL_CHECKS)
 
@@ -259,8 +259,8 @@ class _FrameSink:
 
 def check_outputs(out: Path, mp4: Path | None, force: bool = False) -> None:
     """--out (a folder replaced as a whole) and --mp4 (a file), refused in one line before any work: a file given as
-    the folder, a folder as the MP4, foreign files in the folder, an unwritable place (mgcore.validate)."""
-    from mgcore.validate import ValidationError, check_output_dir, check_output_file
+    the folder, a folder as the MP4, foreign files in the folder, an unwritable place (mgcore.base.validate)."""
+    from mgcore.base.validate import ValidationError, check_output_dir, check_output_file
 
     patterns = ["frame_*.png", "session.json"]
     if (out / "session.json").is_file():   # an earlier recording: its MP4 (README: --mp4 OUTDIR/walk.mp4) goes too
@@ -281,9 +281,9 @@ def _inside(path: Path, folder: Path) -> bool:
 
 def _open_outputs(stack, out: Path, mp4: Path | None) -> tuple[Path, Path | None]:
     """Temp places for the outputs, moved into place when `stack` closes without an error (an interrupted recording
-    leaves the old output intact, or nothing): OUTDIR as a whole (mgcore.atomic.atomic_dir; an MP4 inside it goes
+    leaves the old output intact, or nothing): OUTDIR as a whole (mgcore.base.atomic.atomic_dir; an MP4 inside it goes
     with it) and an MP4 elsewhere as one file (atomic_path). Returns (temp OUTDIR, temp MP4 or None)."""
-    from mgcore.atomic import atomic_dir, atomic_path
+    from mgcore.base.atomic import atomic_dir, atomic_path
 
     tmp_out = stack.enter_context(atomic_dir(out))
     if mp4 is None:
@@ -312,7 +312,7 @@ def record(opts: RecordOptions, log=print) -> dict:
                          use_cache=opts.use_cache, cache_dir=opts.cache_dir, load_options=opts.load_options())
     except LoadFailure as exc:
         raise RecordError(str(exc)) from None
-    from mgcore.graph import DEFAULT_ANG, DEFAULT_LIN, DEFAULT_PC
+    from mgcore.synthesis.graph import DEFAULT_ANG, DEFAULT_LIN, DEFAULT_PC
 
     state = AppState(mode=opts.mode, pc=DEFAULT_PC if opts.pc is None else opts.pc,
                      lin=DEFAULT_LIN if opts.lin is None else opts.lin,

@@ -1,7 +1,7 @@
 """What the renderer draws, as arrays: the static character model and one frame of the scene.
 
-The character model comes from the skeleton and the physics body (mgcore.body): one cylinder per body bone with the
-body's radius, one sphere per joint. The renderer never computes motion; it draws the joint positions it is given.
+The character model comes from the skeleton and the physics body (mgcore.physics.body): one cylinder per body bone with
+the body's radius, one sphere per joint. The renderer never computes motion; it draws the joint positions it is given.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ class CharacterModel:
 
     @staticmethod
     def from_body(skeleton, body) -> CharacterModel:
-        """From an mgcore.bvh.Skeleton and an mgcore.body.Body (its cylinder radii and body sides)."""
+        """From an mgcore.motion.bvh.Skeleton and an mgcore.physics.body.Body (its cylinder radii and body sides)."""
         side = np.zeros(len(skeleton.parents), np.int64)
         code = {"L": LEFT, "R": RIGHT}
         side[np.asarray(body.child_joint)] = [code.get(s, CENTRE) for s in body.side]

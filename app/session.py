@@ -2,7 +2,7 @@
 
 The session owns the mgcore objects (graph, walker) and reacts once per frame to the requests in AppState
 (thresholds, restart, steps). It never computes motion: poses come from `Walker.next_frame()`, graphs from
-`mgcore.graph.build_graph`, and the average transition distance is the mean D of the walker's transition log.
+`mgcore.synthesis.graph.build_graph`, and the average transition distance is the mean D of the walker's transition log.
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ class GraphBuilder:
             self._thread.start()
 
     def _build(self, params):
-        from mgcore.graph import build_graph
+        from mgcore.synthesis.graph import build_graph
 
         mode, pc, lin, ang = params
         try:
@@ -135,7 +135,7 @@ class LiveAverager:
 
 def _yaw_between(q_world, q_source) -> float:
     """Yaw (rad) of the rotation taking the source root rotation to the walk's: the walker's world transform."""
-    from mgcore.kinematics import quat_conj, quat_mul
+    from mgcore.motion.kinematics import quat_conj, quat_mul
 
     rel = quat_mul(np.asarray(q_world, float), quat_conj(np.asarray(q_source, float)))
     return float(2.0 * np.arctan2(rel[1], rel[3]))
@@ -181,14 +181,14 @@ class WalkSession:
 
     def _build_now(self) -> None:
         """The first graph is built synchronously: the walk needs it."""
-        from mgcore.graph import build_graph
+        from mgcore.synthesis.graph import build_graph
 
         s = self.state
         try:
             self.graph = build_graph(self.data.db, self.group, *s.graph_params())
         except ValueError as exc:
             s.error_message = str(exc)
-            from mgcore.graph import empty_graph
+            from mgcore.synthesis.graph import empty_graph
 
             self.graph = empty_graph(self.group, int(self.data.db.window), s.mode, str(exc))
         self._publish_stats(self.graph, s.graph_params_version)
@@ -206,7 +206,7 @@ class WalkSession:
 
     def _new_walker(self) -> None:
         s = self.state
-        from mgcore.walk import Walker
+        from mgcore.synthesis.walk import Walker
 
         self.walker = Walker(self.graph, seed=s.seed, min_transition_s=s.min_transition_s, cleanup=s.cleanup)
         self._walker_options_version = s.walker_options_version
@@ -408,7 +408,8 @@ class WalkSession:
         if getattr(self, "_heat_key", None) != key:
             (a0, a1), (b0, b1) = ranges[ca], ranges[cb]
             step = max(1, max(a1 - a0, b1 - b0) // 160)
-            # mgcore.distance.GroupDatabase.fields: the clip pair's block on demand (milliseconds), then subsampled
+            # mgcore.database.distance.GroupDatabase.fields: the clip pair's block on demand (milliseconds), then
+            # subsampled
             values = np.nan_to_num(db.fields((a0, a1), (b0, b1))["D"][::step, ::step], nan=0.0).astype(np.float32)
             g = self.graph
             sel = (g.trans_a >= a0) & (g.trans_a < a1) & (g.trans_b >= b0) & (g.trans_b < b1)

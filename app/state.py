@@ -103,7 +103,7 @@ class AppState:
     l_scale_m: float = 0.05           # arrow metres per kg·m²/s
     quit_request: bool = False
 
-    # -- control (app/control_ui.py edits these, app/control_session.py hands them to mgcore.control) --
+    # -- control (app/control_ui.py edits these, app/control_session.py hands them to mgcore.synthesis.control) --
     control_mode: str = "random"      # one of CONTROL_MODES
     goal_xz: list[float] | None = None         # [x, z] m, the goal of "goal" mode
     path_xz: list[list[float]] | None = None   # [[x, z], ...] m, the path of "path" mode
@@ -132,7 +132,8 @@ class AppState:
     avg_distance: float = float("nan")    # m², mean D of the transitions taken so far
     avg_history: ScrollingBuffer = field(default_factory=ScrollingBuffer)
     walk_time_s: float = 0.0
-    quality: dict = field(default_factory=dict)   # the walk's quality numbers (mgcore.quality), background thread
+    # the walk's quality numbers (mgcore.physics.quality), from the background thread
+    quality: dict = field(default_factory=dict)
 
     # -- diagnostics --
     frame_ms: dict = field(default_factory=dict)   # name -> ms of the last frame (walk, scene, ui, present)

@@ -153,7 +153,7 @@ def run_viewer(opts: ViewerOptions, log=print) -> int:
         ui = ImGuiRenderer(ctx)
         scene = SceneRenderer(ctx)
 
-        from mgcore.graph import DEFAULT_ANG, DEFAULT_LIN, DEFAULT_PC
+        from mgcore.synthesis.graph import DEFAULT_ANG, DEFAULT_LIN, DEFAULT_PC
 
         state = AppState(mode=opts.mode, pc=DEFAULT_PC if opts.pc is None else opts.pc,
                          lin=DEFAULT_LIN if opts.lin is None else opts.lin,
@@ -295,7 +295,7 @@ def _save_screenshot(ctx, w: int, h: int, path: Path) -> None:
     ctx.copy_framebuffer(fbo, ctx.screen)
     rgb = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
     fbo.release()
-    from mgcore.atomic import atomic_path
+    from mgcore.base.atomic import atomic_path
 
     with atomic_path(path) as tmp:
         iio.imwrite(tmp, rgb, extension=".png")
@@ -311,6 +311,6 @@ def _write_stats(path: Path, timings: dict, loading_ms: list[float], ctx, size) 
     out["fps"] = 1e3 / out["mean_ms"]["frame"] if out["mean_ms"]["frame"] else None
     out["loading"] = {"frames": len(loading_ms), "max_frame_ms": max(loading_ms) if loading_ms else None,
                       "seconds": sum(loading_ms) / 1e3}
-    from mgcore.atomic import atomic_write_text
+    from mgcore.base.atomic import atomic_write_text
 
     atomic_write_text(path, json.dumps(out, indent=1) + "\n")

@@ -17,7 +17,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mgcore.bvh import find_bvh_files, read_bvh  # noqa: E402
+from mgcore.motion.bvh import find_bvh_files, read_bvh  # noqa: E402
 
 
 def best_of(fn, repeats: int) -> float:

@@ -45,8 +45,8 @@ def peak_rss_mb() -> float:
 
 
 def load_group(path, fps):
-    from mgcore.body import build_body, compute_momentum
-    from mgcore.dataset import load_motions
+    from mgcore.motion.dataset import load_motions
+    from mgcore.physics.body import build_body, compute_momentum
 
     t0 = time.perf_counter()
     g = load_motions(path, fps=fps).groups[0]
@@ -56,8 +56,9 @@ def load_group(path, fps):
 
 
 def warm_kernel():
-    """Load the build's streaming kernel (the installed one, or compiled and saved the first time: mgcore.aot)."""
-    from mgcore.distance import build_from_arrays
+    """Load the build's streaming kernel (the installed one, or compiled and saved the first time:
+    mgcore.database.aot)."""
+    from mgcore.database.distance import build_from_arrays
 
     t0 = time.perf_counter()
     rng = np.random.default_rng(0)
@@ -70,7 +71,7 @@ def gram_seconds(g, mom, db) -> float:
     """CPU seconds of the build's own Gram GEMMs, timed alone: every tile's row chunks, each with its k−1 overhang
     and one-row halo, on the workspace's worker threads with single-threaded BLAS, as `distance.block_candidates`
     computes them."""
-    from mgcore import distance, tiling
+    from mgcore.database import distance, tiling
 
     inp = db.kernel_inputs()
     plan = tiling.plan_tiles(inp.n_frames, inp.window)
@@ -106,8 +107,8 @@ def gram_seconds(g, mom, db) -> float:
 
 
 def case_cmu131(data: Path) -> dict:
-    from mgcore.cache import load_or_build
-    from mgcore.distance import build_database
+    from mgcore.database.cache import load_or_build
+    from mgcore.database.distance import build_database
 
     g, mom, load_s, mom_s = load_group(data / "cmu131", 0)
     kernel_load_s = warm_kernel()
@@ -142,8 +143,8 @@ def case_cmu131(data: Path) -> dict:
 
 
 def case_synthetic(data: Path, frames: int) -> dict:
-    from mgcore import tiling
-    from mgcore.distance import build_from_arrays, default_window
+    from mgcore.database import tiling
+    from mgcore.database.distance import build_from_arrays, default_window
 
     g, mom, _, _ = load_group(data / "cmu131", 30)
     reps = -(-frames // g.n_frames)
@@ -171,7 +172,7 @@ def case_synthetic(data: Path, frames: int) -> dict:
 
 # `mg build` with numba's compile events recorded: {function: CPU seconds of its compile (its thread), nested
 # compiles included} written as JSON to argv[1]; argv[2] the folder of the installed kernel ("" = the package's,
-# `mgcore.distance.AOT_INSTALLED`); the rest of argv goes to mg.
+# `mgcore.database.distance.AOT_INSTALLED`); the rest of argv goes to mg.
 _COMPILE_PROBE = """
 import json, sys, time
 from numba.core import event
@@ -183,7 +184,7 @@ class Probe(event.Listener):
         name = e.data["dispatcher"].py_func.__module__ + "." + e.data["dispatcher"].py_func.__qualname__
         times[name] = times.get(name, 0.0) + time.thread_time() - stack.pop()
 event.register("numba:compile", Probe())
-from mgcore import distance
+from mgcore.database import distance
 from mgcore.cli import main
 log = sys.argv[1]
 distance.AOT_INSTALLED = sys.argv[2] or distance.AOT_INSTALLED
@@ -195,14 +196,15 @@ sys.exit(rc)
 
 def first_run() -> dict:
     """`mg build` of the built-in data set in fresh processes, each with an empty database cache:
-    - `installed_kernel_s`: a fresh install (the streaming kernel `pip install` compiled, mgcore/_aot/) with an empty
+    - `installed_kernel_s`: a fresh install (the streaming kernel `pip install` compiled, mgcore/database/_aot/) with an
+    empty
       numba cache: what a new user or a fresh CI machine pays;
     - `no_installed_kernel_s`: the same without the installed kernel (an install that could not compile it): the
       first build compiles it (`compile_cpu_s`: CPU seconds of each mgcore kernel's numba compile, nested compiles
       included) and saves it beside numba's cache; `saved_kernel_s`: the next build, which loads the saved one;
     - `install_compile_s`: what `pip install` spends compiling the kernel (`distance.compile_stream_kernel`, a fresh
       process)."""
-    from mgcore import distance
+    from mgcore.database import distance
 
     out = {"installed_kernel_current": distance.installed_stream_kernel() is not None}
     with tempfile.TemporaryDirectory() as empty, tempfile.TemporaryDirectory() as numba_dir:
@@ -224,7 +226,7 @@ def first_run() -> dict:
                 out[name.replace("_s", "_compile_cpu_s")] = {k.split(".")[-1]: round(v, 3)
                                                              for k, v in times.items() if k.startswith("mgcore.")}
         with tempfile.TemporaryDirectory() as folder, tempfile.TemporaryDirectory() as numba_cache:
-            code = "import sys; from mgcore import distance; distance.compile_stream_kernel(sys.argv[1])"
+            code = "import sys; from mgcore.database import distance; distance.compile_stream_kernel(sys.argv[1])"
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-c", code, folder], env={**os.environ, "NUMBA_CACHE_DIR": numba_cache},
                            cwd=ROOT, check=True)
@@ -243,8 +245,8 @@ def run_case(args_list: list[str]) -> dict:
 
 
 def naive_per_pair(data: Path, sample: int) -> dict:
-    """A Python loop over pairs calling the per-pair numpy distance (mgcore.distance.pair_distance)."""
-    from mgcore.distance import default_window, pair_distance
+    """A Python loop over pairs calling the per-pair numpy distance (mgcore.database.distance.pair_distance)."""
+    from mgcore.database.distance import default_window, pair_distance
 
     g, mom, _, _ = load_group(data / "cmu131", 0)
     pos = g.world_pos_m[:, g.joint_mask]
@@ -301,7 +303,7 @@ def machine_limits() -> dict:
 
 
 def games105(data: Path) -> dict:
-    from mgcore.distance import build_database
+    from mgcore.database.distance import build_database
 
     warm_kernel()
     t0 = time.perf_counter()
@@ -316,7 +318,7 @@ def games105(data: Path) -> dict:
 
 def analyse(cmu: dict, lim: dict) -> dict:
     """Each floor of the candidates-first build against the build: the work it must do, at the machine's rates."""
-    from mgcore import tiling
+    from mgcore.database import tiling
 
     n, k, p = cmu["frames"], cmu["window"], cmu["points"]
     pairs = cmu["pairs"]

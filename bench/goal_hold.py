@@ -22,11 +22,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mgcore import control  # noqa: E402
-from mgcore.cache import load_or_build  # noqa: E402
-from mgcore.dataset import load_motions  # noqa: E402
-from mgcore.graph import build_graph  # noqa: E402
-from mgcore.walk import Walker  # noqa: E402
+from mgcore.database.cache import load_or_build  # noqa: E402
+from mgcore.motion.dataset import load_motions  # noqa: E402
+from mgcore.synthesis import control  # noqa: E402
+from mgcore.synthesis.graph import build_graph  # noqa: E402
+from mgcore.synthesis.walk import Walker  # noqa: E402
 
 SEEDS = range(6)
 OFFSETS = ([3.0, -3.0], [-3.0, 3.0], [4.0, 1.0])

@@ -21,11 +21,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mgcore.body import build_body, compute_momentum  # noqa: E402
-from mgcore.dataset import load_motions  # noqa: E402
-from mgcore.distance import build_database  # noqa: E402
-from mgcore.graph import build_graph, naive_reference_graph  # noqa: E402
-from mgcore.walk import Walker  # noqa: E402
+from mgcore.database.distance import build_database  # noqa: E402
+from mgcore.motion.dataset import load_motions  # noqa: E402
+from mgcore.physics.body import build_body, compute_momentum  # noqa: E402
+from mgcore.synthesis.graph import build_graph, naive_reference_graph  # noqa: E402
+from mgcore.synthesis.walk import Walker  # noqa: E402
 
 TARGET_MS = {30: 20.0, 120: 100.0}
 

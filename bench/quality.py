@@ -1,4 +1,4 @@
-"""Speed of mgcore.quality on walks: what `mg walk --json`, the sweep and the viewer's Live panel pay per walk.
+"""Speed of mgcore.physics.quality on walks: what `mg walk --json`, the sweep and the viewer's Live panel pay per walk.
 
     python bench/quality.py [FOLDER] [--seconds S]     (default: the built-in set, 60 s walks at 30 fps)
 
@@ -21,11 +21,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mgcore import quality  # noqa: E402
-from mgcore.body import build_body  # noqa: E402
 from mgcore.cli import build_parser  # noqa: E402
 from mgcore.cli.graph import build  # noqa: E402
-from mgcore.walk import Walker  # noqa: E402
+from mgcore.physics import quality  # noqa: E402
+from mgcore.physics.body import build_body  # noqa: E402
+from mgcore.synthesis.walk import Walker  # noqa: E402
 
 
 def median_ms(fn, runs: int = 20) -> float:

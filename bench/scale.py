@@ -35,8 +35,9 @@ sys.path.insert(0, str(ROOT))
 SHARED = ROOT.parent / "shared" / "data" / "bvh" / "games105"
 MB = 1024.0 * 1024.0
 # --caps report: the top of the report's threshold grids (pc 0.03 m², lin 100 kg·m/s, ang 15 kg·m²/s) instead of
-# mgcore.distance.DEFAULT_CAPS; --caps tight: the low end of those grids. Fewer candidates, the same kernel work:
-# at 100 k frames the default caps keep ~1.2e8 candidates (~8 GB, ~3× that while merging), more than this machine has.
+# mgcore.database.distance.DEFAULT_CAPS; --caps tight: the low end of those grids. Fewer candidates, the same kernel
+# work: at 100 k frames the default caps keep ~1.2e8 candidates (~8 GB, ~3× that while merging), more than this machine
+# has.
 CAPS = {"default": None, "report": {"D": 0.03, "lin": 100.0, "ang": 15.0},
         "tight": {"D": 0.005, "lin": 20.0, "ang": 3.0}}
 
@@ -44,9 +45,9 @@ CAPS = {"default": None, "report": {"D": 0.03, "lin": 100.0, "ang": 15.0},
 def synthetic(n_frames: int, seed: int = 0):
     """(positions [N, P, 3] m, weights [P], clip_ranges [C, 2], window, linear [N, 3], angular [N, 3]) and the
     keyword arguments force, torque [N, 3] (rotated and scaled with their copy like the momenta)."""
-    from mgcore.body import build_body, compute_momentum
-    from mgcore.dataset import load_motions
-    from mgcore.distance import default_window
+    from mgcore.database.distance import default_window
+    from mgcore.motion.dataset import load_motions
+    from mgcore.physics.body import build_body, compute_momentum
 
     group = load_motions(SHARED, fps=30).groups[0]
     momentum = compute_momentum(group, build_body(group.skeleton))
@@ -91,7 +92,7 @@ def gram_share(arrays, kwargs) -> dict:
     """CPU time of one full tile's Gram GEMMs (the floor of this design: 2·(5P+5) float64 flops per pair), computed
     as the build computes them (per row chunk, on the workspace's threads, single-threaded BLAS), against the whole
     tile's streaming candidate pass, in this process."""
-    from mgcore import distance, tiling
+    from mgcore.database import distance, tiling
 
     inp = distance.prepare_kernel(*arrays, **kwargs)
     plan = tiling.plan_tiles(inp.n_frames, inp.window)
@@ -161,7 +162,7 @@ def measure(n_frames: int, mode: str, worker_threads: str, caps_name: str = "def
     """One build in this process: mode "single", "local:N" or a torch device ("cuda", "torch-cpu")."""
     import numba as nb
 
-    from mgcore import distance
+    from mgcore.database import distance
 
     arrays, extra = synthetic(n_frames)
     warm, warm_extra = synthetic(2000, seed=1)
@@ -180,7 +181,7 @@ def measure(n_frames: int, mode: str, worker_threads: str, caps_name: str = "def
         result["peak_rss_mb"] = {"client": rss.peak_mb[os.getpid()]}
         result.update(gram_share(arrays, extra))
     elif mode.startswith("local:"):
-        from mgcore.distributed import build_from_arrays_distributed, dask_client
+        from mgcore.database.distributed import build_from_arrays_distributed, dask_client
 
         threads = (worker_threads if worker_threads in ("client", "auto") else
                    None if worker_threads == "worker" else int(worker_threads))
@@ -199,7 +200,7 @@ def measure(n_frames: int, mode: str, worker_threads: str, caps_name: str = "def
         result["peak_rss_mb"] = {"client": peaks[os.getpid()],
                                  **{f"worker{i}": peaks[p] for i, p in enumerate(workers)}}
     else:
-        from mgcore.gpu import build_from_arrays_torch, resolve_device
+        from mgcore.database.gpu import build_from_arrays_torch, resolve_device
 
         device = resolve_device(mode)
         import torch

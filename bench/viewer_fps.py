@@ -101,8 +101,8 @@ def walker_cost(data_dir: str, n: int = 3000, steer: bool = False) -> dict:
     """Walker.next_frame() per frame, footskate cleanup included; with `steer` under the steering controller, given
     a new direction each frame (as the viewer does while keys are held)."""
     from app.loader import load_data
-    from mgcore.graph import build_graph
-    from mgcore.walk import Walker
+    from mgcore.synthesis.graph import build_graph
+    from mgcore.synthesis.walk import Walker
 
     data = load_data(Path(data_dir), use_cache=False)
     graph = build_graph(data.db, data.group, "hybrid", 0.02, 100.0, 20.0)
@@ -110,7 +110,7 @@ def walker_cost(data_dir: str, n: int = 3000, steer: bool = False) -> dict:
     directions = np.array([a["steer"] for a in steer_script(n, float(data.group.fps))])
     controller = None
     if steer:
-        from mgcore.control import make_controller
+        from mgcore.synthesis.control import make_controller
 
         controller = make_controller("steer", graph, direction_xz=directions[0], speed_m_s=1.3)
         walker.set_controller(controller)

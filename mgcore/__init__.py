@@ -24,17 +24,17 @@ __version__ = "0.1.0"
 
 # name → module that defines it
 _API = {
-    "load_motions": "mgcore.dataset",
-    "build_body": "mgcore.body",
-    "compute_momentum": "mgcore.body",
-    "build_database": "mgcore.distance",
-    "load_or_build": "mgcore.cache",
-    "build_graph": "mgcore.graph",
-    "Walker": "mgcore.walk",
-    "write_bvh": "mgcore.bvh",
-    "read_bvh": "mgcore.bvh",
-    "measure_walk": "mgcore.quality",
-    "default_data_dir": "mgcore.resources",
+    "load_motions": "mgcore.motion.dataset",
+    "build_body": "mgcore.physics.body",
+    "compute_momentum": "mgcore.physics.body",
+    "build_database": "mgcore.database.distance",
+    "load_or_build": "mgcore.database.cache",
+    "build_graph": "mgcore.synthesis.graph",
+    "Walker": "mgcore.synthesis.walk",
+    "write_bvh": "mgcore.motion.bvh",
+    "read_bvh": "mgcore.motion.bvh",
+    "measure_walk": "mgcore.physics.quality",
+    "default_data_dir": "mgcore.base.resources",
 }
 
 __all__ = ["__version__", *_API]

@@ -1,9 +1,9 @@
 """mg's build backend: setuptools', which also compiles the streaming kernel ahead of time (issue #16).
 
-`pip install` (editable or not) then ships `mgcore/_aot/candidate_rows.mgk` (`mgcore.aot`), so a fresh install's first
-`mg build` runs without numba's 4–5 s compile. The compile runs in the isolated build environment (numba, numpy and
-platformdirs are build requirements, pyproject.toml) with a throwaway numba cache. If it fails, the install goes on
-without the file and the first build compiles the kernel instead (and saves it for the next).
+`pip install` (editable or not) then ships `mgcore/database/_aot/candidate_rows.mgk` (`mgcore.database.aot`), so a fresh
+install's first `mg build` runs without numba's 4–5 s compile. The compile runs in the isolated build environment
+(numba, numpy and platformdirs are build requirements, pyproject.toml) with a throwaway numba cache. If it fails, the
+install goes on without the file and the first build compiles the kernel instead (and saves it for the next).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ def _compile_kernel() -> None:
     with tempfile.TemporaryDirectory(prefix="mg-build-numba-") as numba_cache:
         os.environ["NUMBA_CACHE_DIR"] = numba_cache  # the build writes nothing to the user's cache
         try:
-            from mgcore import distance
+            from mgcore.database import distance
 
             path = distance.compile_stream_kernel(distance.AOT_INSTALLED)
         except Exception as exc:  # noqa: BLE001 (the JIT fallback still works: never fail the install for this)

@@ -21,21 +21,21 @@ def shared_bvh() -> Path:
 
 @pytest.fixture(scope="session")
 def games105_30fps(shared_bvh):
-    from mgcore.dataset import load_motions
+    from mgcore.motion.dataset import load_motions
 
     return load_motions(shared_bvh / "games105", fps=30).groups[0]
 
 
 @pytest.fixture(scope="session")
 def cmu131_30fps(shared_bvh):
-    from mgcore.dataset import load_motions
+    from mgcore.motion.dataset import load_motions
 
     return load_motions(shared_bvh / "cmu131", fps=30).groups[0]
 
 
 def _group_and_db(path, cache_dir):
-    from mgcore.cache import load_or_build
-    from mgcore.dataset import load_motions
+    from mgcore.database.cache import load_or_build
+    from mgcore.motion.dataset import load_motions
 
     group = load_motions(path, fps=30).groups[0]
     dbs, _ = load_or_build([group], cache_dir=cache_dir, warn=lambda msg: None)

@@ -35,7 +35,7 @@ def gl_ctx_fixture():
     ctx, reason = _egl_context()
     if ctx is None:
         pytest.skip(reason)
-    # Current for the test: an in-process `mg record` (tests/test_record.py) makes and releases a context of its
+    # Current for the test: an in-process `mg record` (tests/app/test_record.py) makes and releases a context of its
     # own, after which GL calls on this one fail (GL_INVALID_OPERATION) until it is made current again.
     with ctx:
         assert ctx.error == "GL_NO_ERROR"

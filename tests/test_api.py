@@ -14,10 +14,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_import_mgcore_is_light_and_names_resolve_lazily():
-    code = ("import sys, mgcore; heavy = [m for m in ('numpy', 'numba', 'scipy', 'moderngl', 'glfw', 'mgcore.distance')"
-            " if m in sys.modules]; w = mgcore.Walker; print(heavy, w.__module__, 'mgcore.walk' in sys.modules)")
+    code = ("import sys, mgcore; heavy = [m for m in ('numpy', 'numba', 'scipy', 'moderngl', 'glfw', "
+            "'mgcore.database.distance') if m in sys.modules]; w = mgcore.Walker; "
+            "print(heavy, w.__module__, 'mgcore.synthesis.walk' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
-    assert out == ["[]", "mgcore.walk", "True"]
+    assert out == ["[]", "mgcore.synthesis.walk", "True"]
 
 
 def test_every_public_name_exists():
@@ -46,7 +47,7 @@ def test_quickstart_example_runs(tmp_path):
     assert res.returncode == 0, res.stderr[-3000:]
     report = json.loads(res.stdout)
     assert report["walk"]["frames"] == 90 and report["graph"]["nodes"] > 0
-    from mgcore.bvh import read_bvh
+    from mgcore.motion.bvh import read_bvh
 
     bvh = read_bvh(out)
     assert bvh.n_frames == 90 and abs(bvh.frame_time_s - 1 / 30) < 1e-6

@@ -78,7 +78,7 @@ def test_wheel_holds_shaders_and_builtin_clips(installed):
                if "__pycache__" not in p.parts}
     assert modules <= names, sorted(modules - names)
     # The build backend (mgcore/_install.py) compiled the streaming kernel into it.
-    assert "mgcore/_aot/candidate_rows.mgk" in names
+    assert "mgcore/database/_aot/candidate_rows.mgk" in names
 
 
 def test_installed_kernel_fits_and_the_first_build_compiles_nothing(installed):
@@ -87,7 +87,7 @@ def test_installed_kernel_fits_and_the_first_build_compiles_nothing(installed):
     bin_dir, _, elsewhere, env = installed
     numba_cache = elsewhere / "numba-cache"
     env = {**env, "NUMBA_CACHE_DIR": str(numba_cache)}
-    code = "from mgcore import distance; print(distance.installed_stream_kernel())"
+    code = "from mgcore.database import distance; print(distance.installed_stream_kernel())"
     path = _run([str(bin_dir / "python"), "-c", code], cwd=elsewhere, env=env).stdout.strip()
     assert Path(path).resolve().is_relative_to(bin_dir.parent.resolve()), path
     _run([str(bin_dir / "mg"), "build", "--json"], cwd=elsewhere, env=env)
@@ -102,7 +102,7 @@ def test_installed_mg_runs_from_another_folder(installed):
     version = _run([mg, "--version"], cwd=elsewhere, env=env).stdout.strip()
     assert version == f"mg {mgcore.__version__}"
     # The installed package, not this checkout, answers; and its data comes from the wheel's mg_data.
-    code = ("import mgcore, mgcore.resources as r, json; print(json.dumps([mgcore.__file__, "
+    code = ("import mgcore, mgcore.base.resources as r, json; print(json.dumps([mgcore.__file__, "
             "str(r.default_data_dir()), str(r.shader_dir())]))")
     paths = json.loads(_run([str(bin_dir / "python"), "-c", code], cwd=elsewhere, env=env).stdout)
     venv = bin_dir.parent.resolve()

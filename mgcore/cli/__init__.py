@@ -33,8 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from mgcore.base.validate import ValidationError
     from mgcore.cli.common import CLIError
-    from mgcore.validate import ValidationError
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -44,14 +44,14 @@ def add_db_args(p: argparse.ArgumentParser, *, memory: bool = True) -> None:
 
 
 def params_from_args(args: argparse.Namespace):
-    from mgcore.cache import DatabaseParams
+    from mgcore.database.cache import DatabaseParams
 
     if args.window is not None:
-        from mgcore.validate import check_window
+        from mgcore.database.tiling import check_window
 
         args.window = check_window(args.window)
     if getattr(args, "max_memory", None) is not None:
-        from mgcore.validate import check_budget
+        from mgcore.base.validate import check_budget
 
         args.max_memory = check_budget(args.max_memory, "--max-memory")
     load = {name: getattr(args, name) for name in ("trim", "root_offset", "group_by") if hasattr(args, name)}
@@ -65,9 +65,9 @@ def cached_databases(args: argparse.Namespace, *, show_progress: bool = True):
     """(load result or None, databases, info) for DIR with the command's options, through the cache."""
     import dataclasses
 
-    from mgcore.cache import build_folder, load_or_build
     from mgcore.cli.common import cache_warner, choose_group, data_dir, load
-    from mgcore.validate import check_window
+    from mgcore.database.cache import build_folder, load_or_build
+    from mgcore.database.tiling import check_window
 
     path = data_dir(args)
     params = params_from_args(args)
@@ -171,9 +171,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 # ----------------------------------------------------------------------------------------------------------------
-# Scale-out options: --scheduler (Dask, mgcore.distributed) and --device (torch, mgcore.gpu)
+# Scale-out options: --scheduler (Dask, mgcore.database.distributed) and --device (torch, mgcore.database.gpu)
 
-DEFAULT_CONNECT_TIMEOUT_S = 10.0  # mgcore.distributed.DEFAULT_CONNECT_TIMEOUT_S (not imported: keeps --help fast)
+# mgcore.database.distributed.DEFAULT_CONNECT_TIMEOUT_S (not imported: keeps --help fast)
+DEFAULT_CONNECT_TIMEOUT_S = 10.0
 
 
 def add_scale_args(parser: argparse.ArgumentParser) -> None:
@@ -195,13 +196,13 @@ def wants_scale(args: argparse.Namespace) -> bool:
 
 def build_with_args(args: argparse.Namespace, group, momentum, **build_kwargs):
     """The database as `mg build` asked for it via `add_scale_args` options; `build_kwargs` are those of
-    `distance.build_database`. The GPU kernel reaches Dask workers as a `kernel_factory`, so mgcore.distributed and
-    mgcore.gpu never import each other. Errors become CLIError."""
+    `distance.build_database`. The GPU kernel reaches Dask workers as a `kernel_factory`, so
+    mgcore.database.distributed and mgcore.database.gpu never import each other. Errors become CLIError."""
     import functools
 
-    from mgcore.distance import build_database
-    from mgcore.distributed import SchedulerError, build_database_distributed, parse_scheduler
-    from mgcore.gpu import (
+    from mgcore.database.distance import build_database
+    from mgcore.database.distributed import SchedulerError, build_database_distributed, parse_scheduler
+    from mgcore.database.gpu import (
         DeviceUnavailableError,
         TorchBlockKernel,
         build_database_gpu,

@@ -1,7 +1,7 @@
 """`mg cache [--json]` and `mg cache clear`: what the distance-database cache holds, and emptying it.
 
-The cache (mgcore.cache) names every file `PREFIX-KEY.EXT` (`db-KEY.bin` + `db-KEY.json`, `folder-KEY.json`, ...),
-with KEY a hex digest; the files of one key are one entry. Metadata is read from the entry's JSON generically
+The cache (mgcore.database.cache) names every file `PREFIX-KEY.EXT` (`db-KEY.bin` + `db-KEY.json`, `folder-KEY.json`,
+...), with KEY a hex digest; the files of one key are one entry. Metadata is read from the entry's JSON generically
 (whatever fields it has: data folder, fps, window, frames, created), so new kinds of entries are listed too.
 Only files named like this are listed or removed: `--cache` pointed at a folder of your own never loses a file.
 """
@@ -115,13 +115,13 @@ def scan(root: Path) -> tuple[list[dict], list[Path]]:
 
 
 def _size(n: float) -> str:
-    from mgcore.validate import format_bytes
+    from mgcore.base.validate import format_bytes
 
     return format_bytes(n)
 
 
 def run(args: argparse.Namespace) -> int:
-    from mgcore.cache import cache_root
+    from mgcore.database.cache import cache_root
 
     root = cache_root(args.cache)
     entries, files = scan(root)

@@ -7,15 +7,16 @@ import json
 import sys
 from pathlib import Path
 
-from mgcore import validate
-from mgcore.resources import default_data_dir
+from mgcore.base import validate
+from mgcore.base.resources import default_data_dir
+from mgcore.database import tiling
 
 # The built-in synthetic data set (`mg synth` writes it; see assets/README.md), shipped in the wheel as mg_data.
 DEFAULT_DATA_DIR = default_data_dir()
 
 
 # A user-facing error: printed as one line, exit status 2, never a traceback. The same class as the validation
-# layer's, so a check in mgcore.validate and a command's own `raise CLIError(...)` are one kind of error.
+# layer's, so a check in mgcore.base.validate and a command's own `raise CLIError(...)` are one kind of error.
 CLIError = validate.ValidationError
 
 
@@ -67,8 +68,8 @@ def load(args: argparse.Namespace, *, quiet: bool = False, allow_empty: bool = F
     """Load DIR with the shared options. Bad files and loader warnings (trimmed clips, mixed proportions) are
     reported one line each on stderr (`quiet`: the caller reports them). None loadable is an error, after every bad
     file's reason, unless `allow_empty` (the caller reports the empty result, e.g. `mg info --json`)."""
-    from mgcore.bvh import BVHError
-    from mgcore.dataset import check_scale, load_motions
+    from mgcore.motion.bvh import BVHError
+    from mgcore.motion.dataset import check_scale, load_motions
 
     path = data_dir(args)
     try:
@@ -105,7 +106,7 @@ def check_data_args(args: argparse.Namespace) -> None:
     if getattr(args, "group", None) is not None:
         args.group = validate.check_int(args.group, "--group", lo=0)
     if getattr(args, "window", None) is not None:
-        args.window = validate.check_window(args.window)
+        args.window = tiling.check_window(args.window)
     if getattr(args, "seed", None) is not None:
         args.seed = validate.check_seed(args.seed)
     if getattr(args, "seconds", None) is not None:
@@ -127,7 +128,7 @@ def cache_warner(cache_dir=None):
     said once, here, and its read/write failures afterwards are silent: the work goes on in memory."""
     import os
 
-    from mgcore.cache import cache_root
+    from mgcore.database.cache import cache_root
 
     root = cache_root(cache_dir)
     problem = None

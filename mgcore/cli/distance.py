@@ -51,8 +51,8 @@ def find_clip(result, clip: str):
 
 
 def run(args: argparse.Namespace) -> int:
-    from mgcore.body import build_body, compute_momentum
-    from mgcore.distance import default_window, pair_distance, point_cloud_weights
+    from mgcore.database.distance import default_window, pair_distance, point_cloud_weights
+    from mgcore.physics.body import build_body, compute_momentum
 
     result = load(args)
     (ca_name, fa), (cb_name, fb) = parse_ref(args.a), parse_ref(args.b)

@@ -24,8 +24,8 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mgcore.sqlite_export import export_sqlite
-    from mgcore.validate import check_output_file, sniff_kind
+    from mgcore.base.validate import check_output_file, sniff_kind
+    from mgcore.database.sqlite_export import export_sqlite
 
     # `mg export-sqlite clip.bvh`: argparse gives the only positional to OUT.db. A BVH is data, never the output.
     out = Path(args.out)

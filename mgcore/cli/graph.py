@@ -1,7 +1,7 @@
 """`mg graph DIR --mode M --pc X --lin Y --ang Z`: build the SCC-pruned motion graph and print its stats.
 
-Default thresholds (DEFAULT_PC/LIN/ANG in mgcore.graph) are the middle of the report's grids (pc 0.003–0.030 m²,
-lin 10–100 kg·m/s, ang 1.5–15 kg·m²/s); on the shared data at 30 fps they give a graph that covers ~90 % of the
+Default thresholds (DEFAULT_PC/LIN/ANG in mgcore.synthesis.graph) are the middle of the report's grids (pc 0.003–0.030
+m², lin 10–100 kg·m/s, ang 1.5–15 kg·m²/s); on the shared data at 30 fps they give a graph that covers ~90 % of the
 frames with a mean transition D well under the threshold.
 """
 
@@ -15,7 +15,7 @@ from mgcore.cli.common import CLIError, add_data_args, choose_group, load, print
 
 def add_graph_args(p: argparse.ArgumentParser) -> None:
     """Mode and thresholds, shared with `mg walk`."""
-    from mgcore.graph import DEFAULT_ANG, DEFAULT_LIN, DEFAULT_PC, MODES
+    from mgcore.synthesis.graph import DEFAULT_ANG, DEFAULT_LIN, DEFAULT_PC, MODES
 
     p.add_argument("--mode", choices=MODES, default="hybrid",
                    help="pointcloud: D ≤ pc; momentum: lin ≤ lin and ang ≤ ang (momentum candidates, the local "
@@ -53,10 +53,10 @@ def register(sub) -> None:
 
 
 def database(args: argparse.Namespace, group):
-    """The group's distance database, from the cache (mgcore.cache) when a valid entry exists."""
-    from mgcore.cache import load_or_build
+    """The group's distance database, from the cache (mgcore.database.cache) when a valid entry exists."""
     from mgcore.cli.build import params_from_args
     from mgcore.cli.common import cache_warner
+    from mgcore.database.cache import load_or_build
 
     try:
         dbs, _ = load_or_build([group], params_from_args(args), cache_dir=args.cache,
@@ -68,8 +68,8 @@ def database(args: argparse.Namespace, group):
 
 def build(args: argparse.Namespace):
     """Load, choose the group, get its database and build the graph. Returns (group, graph)."""
-    from mgcore.graph import build_graph, check_thresholds
-    from mgcore.validate import check_thresholds as validate_thresholds
+    from mgcore.base.validate import check_thresholds as validate_thresholds
+    from mgcore.synthesis.graph import build_graph, check_thresholds
 
     extra = {k: getattr(args, k) for k in ("grf", "torque") if getattr(args, k, None) is not None}
     validate_thresholds(args.mode, pc=args.pc, lin=args.lin, ang=args.ang, **extra)
@@ -81,7 +81,7 @@ def build(args: argparse.Namespace):
     result = load(args)
     group = choose_group(result, args.group)
     if args.window is not None:
-        from mgcore.validate import check_window
+        from mgcore.database.tiling import check_window
 
         check_window(args.window, clip_frames=[int(b - a) for a, b in group.clip_ranges])
     db = database(args, group)
@@ -100,7 +100,7 @@ def summary(graph, group) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     if args.graphml:
-        from mgcore.validate import check_output_file
+        from mgcore.base.validate import check_output_file
 
         check_output_file(args.graphml, "graphml", force=args.force, option="--graphml")
     group, graph = build(args)

@@ -22,7 +22,7 @@ def register(sub) -> None:
 def collect(args: argparse.Namespace) -> dict:
     import numpy as np
 
-    from mgcore.body import GRAVITY_M_S2, body_table, build_body, compute_momentum, estimate_stature_m
+    from mgcore.physics.body import GRAVITY_M_S2, body_table, build_body, compute_momentum, estimate_stature_m
 
     result = load(args, quiet=True, allow_empty=True)
     if not result.groups and not args.json:

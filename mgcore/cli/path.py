@@ -1,9 +1,9 @@
 """`mg path [DIR] --path "x,z x,z …" | --path-file FILE.json [--out walk.bvh] [--json]`: follow a floor path.
 
-The walk starts at the path's first point facing its first segment (mgcore.control.start_pose), a path controller
-(mgcore.control, METHOD.md §9) chooses the edges, and the walk stops at the end: at the frame closest to the last
-point once the root has come within reach of it (or after --max-seconds). Errors are measured on the exported
-motion: the distance of the root's floor path to the polyline (nearest point), per frame.
+The walk starts at the path's first point facing its first segment (mgcore.synthesis.control.start_pose), a path
+controller (mgcore.synthesis.control, METHOD.md §9) chooses the edges, and the walk stops at the end: at the frame
+closest to the last point once the root has come within reach of it (or after --max-seconds). Errors are measured on the
+exported motion: the distance of the root's floor path to the polyline (nearest point), per frame.
 """
 
 from __future__ import annotations
@@ -107,8 +107,8 @@ def check_path(pts: np.ndarray, where: str) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mgcore import control
-    from mgcore.validate import check_number, check_output_file, check_seed
+    from mgcore.base.validate import check_number, check_output_file, check_seed
+    from mgcore.synthesis import control
 
     args.seed = check_seed(args.seed)
     pts = parse_points(args.path_points) if args.path_points is not None else read_path_file(args.path_file)
@@ -132,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
         frames = clean(frames, group)
     wall_s = time.perf_counter() - t0
     if args.out:
-        from mgcore.bvh import write_bvh
+        from mgcore.motion.bvh import write_bvh
 
         try:
             write_bvh(args.out, group.skeleton, frames.root_pos_m, frames.local_quat, group.dt_s)
@@ -154,8 +154,8 @@ def run(args: argparse.Namespace) -> int:
         "graph": summary(graph, group),
     }
     if args.json:
-        from mgcore import quality
-        from mgcore.body import build_body
+        from mgcore.physics import quality
+        from mgcore.physics.body import build_body
 
         body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
         info["quality"] = quality.measure_walk(frames, group, body, graph.window,

@@ -1,7 +1,7 @@
 """`mg quality PATH [--source DIR] [--json]`: foot contact, foot skate, root/COM continuity and momentum jumps.
 
-The numbers of METHOD.md §7 (mgcore.quality) per clip and overall, for a BVH file, a folder, or a walk written by
-`mg walk --out`. Jumps are compared with a reference's p99: the source clips given with `--source`, else the loaded
+The numbers of METHOD.md §7 (mgcore.physics.quality) per clip and overall, for a BVH file, a folder, or a walk written
+by `mg walk --out`. Jumps are compared with a reference's p99: the source clips given with `--source`, else the loaded
 clips themselves (so a clip whose max stands far above the folder's p99 has a glitch).
 """
 
@@ -39,9 +39,9 @@ def _rounded(d: dict) -> dict:
 def collect(args: argparse.Namespace) -> dict:
     import numpy as np
 
-    from mgcore import quality
-    from mgcore.body import build_body, compute_momentum
-    from mgcore.validate import check_positive
+    from mgcore.base.validate import check_positive
+    from mgcore.physics import quality
+    from mgcore.physics.body import build_body, compute_momentum
 
     floor_w = check_positive(args.floor_window, "--floor-window", unit="s", allow_none=True)
     result = load(args, quiet=True)

@@ -16,7 +16,7 @@ def register(sub) -> None:
                        "--mp4 FILE) and OUTDIR/session.json: data set, parameters, graph stats, transitions taken "
                        "with frame indices, the live average transition distance per frame, the root's floor "
                        "trajectory ([x, z] per frame), the control requests (goal, path, path error per frame), "
-                       "the walk's quality (mgcore.quality: foot skate, continuity) and, under \"timings\", "
+                       "the walk's quality (mgcore.physics.quality: foot skate, continuity) and, under \"timings\", "
                        "the render and encode time per frame. The same command gives the same session. OUTDIR is "
                        "written into a temporary folder and moved into place when complete (Ctrl-C leaves the old "
                        "one intact); it must be new, empty or an earlier recording. --fps is "
@@ -28,7 +28,8 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="random walk seed (default 0)")
     p.add_argument("--mode", choices=("pointcloud", "momentum", "hybrid"), default="hybrid",
                    help="transition metric (default hybrid)")
-    p.add_argument("--pc", type=float, default=None, help="point-cloud threshold, m² (default: mgcore.graph's)")
+    p.add_argument("--pc", type=float, default=None,
+                   help="point-cloud threshold, m² (default: mgcore.synthesis.graph's)")
     p.add_argument("--lin", type=float, default=None, help="linear momentum threshold, kg·m/s")
     p.add_argument("--ang", type=float, default=None, help="angular momentum threshold, kg·m²/s")
     p.add_argument("--size", default="1280x720", help="frame size WxH (default 1280x720)")
@@ -59,13 +60,13 @@ def add_control_args(p) -> None:
 
 def check_control_args(args) -> None:
     from app.state import MIN_TRANSITION_RANGE
-    from mgcore.validate import check_number
+    from mgcore.base.validate import check_number
 
     check_number(args.min_transition, "--min-transition-s", lo=0.0, hi=MIN_TRANSITION_RANGE[1], unit="s")
 
 
 def load_options(args: argparse.Namespace) -> dict:
-    """The loading options of add_data_args that a session passes to mgcore.dataset.load_motions."""
+    """The loading options of add_data_args that a session passes to mgcore.motion.dataset.load_motions."""
     return {"trim": getattr(args, "trim", "auto"), "root_offset": getattr(args, "root_offset", "replace"),
             "group_by": getattr(args, "group_by", "names")}
 

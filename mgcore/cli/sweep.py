@@ -73,7 +73,7 @@ def register(sub) -> None:
 
 
 def grid_from_args(args: argparse.Namespace):
-    from mgcore.sweep import REPORT_GRID, GridError, load_grid_file, make_grid, parse_modes, parse_values
+    from mgcore.study.sweep import REPORT_GRID, GridError, load_grid_file, make_grid, parse_modes, parse_values
 
     try:
         axes = load_grid_file(args.grid) if args.grid else {}
@@ -92,13 +92,13 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from mgcore.body import build_body, compute_momentum
-    from mgcore.sweep import group_database, run_sweep
-    from mgcore.sweep_writeup import analyse, write_outputs
+    from mgcore.physics.body import build_body, compute_momentum
+    from mgcore.study.sweep import group_database, run_sweep
+    from mgcore.study.writeup import analyse, write_outputs
 
     t_start = time.perf_counter()
     grid = grid_from_args(args)
-    from mgcore.sweep import FineGrids
+    from mgcore.study.sweep import FineGrids
 
     try:
         counts = [int(v) for v in args.fine.split(",")]
@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError(f"--walks must be >= 1, got {args.walks}")
     if not (args.min_transition >= 0 and args.min_transition < float("inf")):
         raise CLIError(f"--min-transition must be a finite number >= 0, got {args.min_transition}")
-    from mgcore.validate import check_output_dir
+    from mgcore.base.validate import check_output_dir
 
     # What a previous sweep leaves in OUTDIR; anything else there is refused (the folder is replaced as a whole)
     out = check_output_dir(args.out, SWEEP_OUTPUTS, force=args.force, option="--out")

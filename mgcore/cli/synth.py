@@ -23,8 +23,8 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from mgcore import synth
-    from mgcore.validate import check_seed
+    from mgcore.base.validate import check_seed
+    from mgcore.motion import synth
 
     seed = synth.DEFAULT_SEED if args.seed is None else args.seed
     fps = synth.DEFAULT_FPS if args.fps is None else args.fps

@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("--frames must be >= 1")
     if args.screenshot and args.frames is None:
         raise CLIError("--screenshot needs --frames N")
-    from mgcore.validate import check_output_file
+    from mgcore.base.validate import check_output_file
 
     force = getattr(args, "force", False)
     if args.screenshot:   # refused before the window opens: a folder, another kind of file, an unwritable place

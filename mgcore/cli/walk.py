@@ -1,7 +1,7 @@
 """`mg walk DIR --seconds S --seed N [--out walk.bvh]`: a seeded random walk over the motion graph, as BVH.
 
-The walk is played back with Kovar's alignment and blend (mgcore.walk) at the working fps and written on the group's
-skeleton (metres, ZXY rotation channels), loadable by mg, PyPI `bvh` and Blender.
+The walk is played back with Kovar's alignment and blend (mgcore.synthesis.walk) at the working fps and written on the
+group's skeleton (metres, ZXY rotation channels), loadable by mg, PyPI `bvh` and Blender.
 """
 
 from __future__ import annotations
@@ -29,18 +29,19 @@ def register(sub) -> None:
                    "blend ends); before that the walk plays on, unless the clip ends (default 1.0; 0: a transition "
                    "may follow at every node)")
     p.add_argument("--no-cleanup", action="store_true",
-                   help="skip the footskate cleanup (mgcore.footskate: planted toes locked, two-bone leg IK), on by "
-                   "default, to compare")
+                   help="skip the footskate cleanup (mgcore.physics.footskate: planted toes locked, two-bone leg IK), "
+                   "on by default, to compare")
     p.add_argument("--out", default=None, metavar="BVH", help="write the walk to this BVH file")
     p.add_argument("--json", action="store_true",
                    help="print JSON: frames, seconds, transitions (frame, from, to, D, lin, ang), "
-                   "mean_transition_distance, graph (the `mg graph` stats), quality (mgcore.quality.measure_walk: "
+                   "mean_transition_distance, graph (the `mg graph` stats), quality "
+                   "(mgcore.physics.quality.measure_walk: "
                    "foot_skate_m_s, foot_skate_blend_m_s, source_foot_skate_m_s, continuity ratios)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from mgcore.validate import check_frames, check_output_file, check_seconds, check_seed
+    from mgcore.base.validate import check_frames, check_output_file, check_seconds, check_seed
 
     args.seconds = check_seconds(args.seconds)
     args.seed = check_seed(args.seed)
@@ -48,14 +49,14 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(args.out, "bvh", force=args.force, option="--out")
     group, graph = build(args)
     if args.out:
-        from mgcore.validate import check_not_input
+        from mgcore.base.validate import check_not_input
 
         check_not_input(args.out, group.clip_files, option="--out")
     n_joints = group.skeleton.n_joints
     # root [3] + local quaternions [J, 4] in float64, and the BVH text (~12 characters per channel)
     check_frames(args.seconds * group.fps, 8 * (3 + 4 * n_joints) + 12 * (3 + 3 * n_joints),
                  f"a {args.seconds:g} s walk at {group.fps:g} fps", "lower --seconds or --fps")
-    from mgcore.walk import Walker
+    from mgcore.synthesis.walk import Walker
 
     try:
         walker = Walker(graph, seed=args.seed, policy=args.policy, min_transition_s=args.min_transition_s)
@@ -65,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_cleanup:
         frames = clean(frames, group)
     if args.out:
-        from mgcore.bvh import write_bvh
+        from mgcore.motion.bvh import write_bvh
 
         try:
             write_bvh(args.out, group.skeleton, frames.root_pos_m, frames.local_quat, group.dt_s)
@@ -80,8 +81,8 @@ def run(args: argparse.Namespace) -> int:
         "cleanup": not args.no_cleanup,
     }
     if args.json:
-        from mgcore import quality
-        from mgcore.body import build_body
+        from mgcore.physics import quality
+        from mgcore.physics.body import build_body
 
         body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
         info["quality"] = quality.measure_walk(frames, group, body, graph.window,
@@ -102,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
 
 def clean(frames, group):
     """Footskate cleanup of a finished walk; a skeleton without legs to solve is a one-line error."""
-    from mgcore.footskate import clean_frames
+    from mgcore.physics.footskate import clean_frames
 
     try:
         return clean_frames(frames, group)
