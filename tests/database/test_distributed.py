@@ -163,7 +163,7 @@ def test_plan_covers_every_pair_once(n, block, per_task, budget):
 def test_distributed_and_gpu_do_not_import_each_other():
     import ast
 
-    root = Path(__file__).resolve().parents[2] / "mgcore"
+    root = Path(__file__).resolve().parents[2] / "mgcore" / "database"
     for name, other in (("distributed.py", "mgcore.database.gpu"), ("gpu.py", "mgcore.database.distributed")):
         tree = ast.parse((root / name).read_text())
         imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
