@@ -3,6 +3,11 @@
 The numbers of METHOD.md §7 (mgcore.physics.quality) per clip and overall, for a BVH file, a folder, or a walk written
 by `mg walk --out`. Jumps are compared with a reference's p99: the source clips given with `--source`, else the loaded
 clips themselves (so a clip whose max stands far above the folder's p99 has a glitch).
+
+The floor belongs to the data (METHOD.md §7): without `--source` each clip is scored on its own floor (it is the
+source); with `--source` the loaded motion (a walk written by `mg walk --out`, whose frames no longer say which clip
+they came from) is scored on the source clips' mean floor, never on a floor of its own. `cleaned` gives what
+footskate cleanup makes of the reference's clips on the same floors: what "clean" can mean on this data.
 """
 
 from __future__ import annotations
@@ -45,19 +50,8 @@ def collect(args: argparse.Namespace) -> dict:
 
     floor_w = check_positive(args.floor_window, "--floor-window", unit="s", allow_none=True)
     result = load(args, quiet=True)
-    per_group = []
-    for g in result.groups:
-        body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
-        mom = compute_momentum(g, body)
-        try:
-            fq = quality.frame_quality(g.world_pos_m, g.skeleton, g.dt_s, g.clip_ranges, body=body,
-                                       linear=mom.linear, angular=mom.angular, floor_window_s=floor_w)
-        except ValueError as exc:
-            raise CLIError(f"{g.clip_files[0]}: {exc}") from None
-        per_group.append((g, fq))
-    pooled = quality.concat_frame_quality([fq for _, fq in per_group])
-
     source = args.dir
+    src = src_floor = None
     if args.source is not None:
         src_args = argparse.Namespace(**{**vars(args), "dir": args.source})
         data_dir(src_args)
@@ -67,9 +61,24 @@ def collect(args: argparse.Namespace) -> dict:
             reference = quality.source_reference(src, src_body, floor_window_s=floor_w)
         except ValueError as exc:
             raise CLIError(f"{args.source}: {exc}") from None
+        src_floor = float(np.mean(reference.clip_floor_m))
         source = args.source
-    else:
+    per_group = []
+    for g in result.groups:
+        body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
+        mom = compute_momentum(g, body)
+        floor = None if src_floor is None else np.full(len(g.clip_ranges), src_floor)
+        try:
+            fq = quality.frame_quality(g.world_pos_m, g.skeleton, g.dt_s, g.clip_ranges, body=body,
+                                       linear=mom.linear, angular=mom.angular,
+                                       floor_window_s=floor_w if floor is None else None, floor_m=floor)
+        except ValueError as exc:
+            raise CLIError(f"{g.clip_files[0]}: {exc}") from None
+        per_group.append((g, fq))
+    pooled = quality.concat_frame_quality([fq for _, fq in per_group])
+    if src is None:
         reference = quality.reference_from(pooled)
+    cleaned = _cleaned(src if src is not None else result.groups[0], quality) if floor_w is None else None
 
     clips = []
     for g, fq in per_group:
@@ -89,8 +98,24 @@ def collect(args: argparse.Namespace) -> dict:
         "overall": _rounded(overall),
         "floor_window_s": floor_w,
         "reference": {"source": str(source), **_rounded(reference.to_dict())},
+        "cleaned": cleaned,
         "errors": [{"file": e.path, "message": e.message} for e in result.errors],
     }
+
+
+def _cleaned(group, quality) -> dict | None:
+    """Foot skate and contact of `group`'s clips after footskate cleanup, on their own (uncleaned) floors; None
+    where the skeleton has no legs to clean."""
+    from mgcore.physics.footskate import clean_clips
+
+    try:
+        world = clean_clips(group)
+    except ValueError:
+        return None
+    floors = quality.clip_floors(group.world_pos_m, group.skeleton, group.clip_ranges)
+    fq = quality.frame_quality(world, group.skeleton, group.dt_s, group.clip_ranges, floor_m=floors)
+    return {"group": int(group.id), "foot_skate_m_s": round(float(fq.skate_m_s.mean()), 6),
+            "contact_fraction": round(float(fq.contact.mean()), 6)}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -123,6 +148,9 @@ def run(args: argparse.Namespace) -> int:
                   f"|Δv| {f(r['source_root_dv_p99_m_s'], '.3f')} m/s, COM |Δv| {f(r['source_com_dv_p99_m_s'], '.3f')} "
                   f"m/s, |Δp| {f(r['source_lin_jump_p99_kg_m_s'], '.1f')} kg·m/s, |ΔL| "
                   f"{f(r['source_ang_jump_p99_kg_m2_s'], '.2f')} kg·m²/s (per frame)", markup=False)
+    if info["cleaned"]:
+        console.print(f"after footskate cleanup, the reference clips on the same floors: foot skate "
+                      f"{info['cleaned']['foot_skate_m_s']:.4f} m/s", markup=False)
     console.print("units: skate m/s (MANN, toe below 2.5 cm), |Δv| m/s per frame, |Δp| kg·m/s, |ΔL| kg·m²/s",
                   markup=False)
     for e in info["errors"]:

@@ -36,7 +36,8 @@ def register(sub) -> None:
                    help="print JSON: frames, seconds, transitions (frame, from, to, D, lin, ang), "
                    "mean_transition_distance, graph (the `mg graph` stats), quality "
                    "(mgcore.physics.quality.measure_walk: "
-                   "foot_skate_m_s, foot_skate_blend_m_s, source_foot_skate_m_s, continuity ratios)")
+                   "foot_skate_m_s, foot_skate_blend_m_s, source_foot_skate_m_s, continuity ratios, against the source "
+                   "clips' floors) and, with cleanup, quality_raw: the walk before cleanup on the same floor")
     p.set_defaults(func=run)
 
 
@@ -63,8 +64,9 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise CLIError(f"--min-transition-s: {exc}") from None
     frames = walker.take_seconds(args.seconds)
+    raw_frames = frames
     if not args.no_cleanup:
-        frames = clean(frames, group)
+        frames = clean(frames, group, graph.window)
     if args.out:
         from mgcore.motion.bvh import write_bvh
 
@@ -85,8 +87,13 @@ def run(args: argparse.Namespace) -> int:
         from mgcore.physics.body import build_body
 
         body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
-        info["quality"] = quality.measure_walk(frames, group, body, graph.window,
-                                               transition_frames=[t.frame for t in walker.transitions])
+        starts = [t.frame for t in walker.transitions]
+        ref = quality.source_reference(group, body)
+        info["quality"] = quality.measure_walk(frames, group, body, graph.window, reference=ref,
+                                               transition_frames=starts)
+        if not args.no_cleanup:  # the same walk before cleanup, on the same floor (the source clips')
+            info["quality_raw"] = quality.measure_walk(raw_frames, group, body, graph.window, reference=ref,
+                                                       transition_frames=starts)
         print_json(info)
         return 0
     mean = info["mean_transition_distance"]
@@ -101,11 +108,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def clean(frames, group):
-    """Footskate cleanup of a finished walk; a skeleton without legs to solve is a one-line error."""
+def clean(frames, group, window: int | None = None):
+    """Footskate cleanup of a finished walk (blend window `window`); a skeleton without legs to solve is a one-line
+    error."""
     from mgcore.physics.footskate import clean_frames
 
     try:
-        return clean_frames(frames, group)
+        return clean_frames(frames, group, window=window)
     except ValueError as exc:
         raise CLIError(f"footskate cleanup: {exc} (use --no-cleanup)") from None

@@ -2,17 +2,19 @@
 
 Steps, per foot, vectorised over frames (the only loops run over the feet and the legs' three joints):
 1. **Plants.** The toe (mgcore.physics.quality.foot_joints) is planted where its height above the floor is below
-   `contact_height_m` (the floor: the 5th percentile of the source clips' toe heights, as mgcore.physics.quality sets
-   it) and its horizontal speed (backward difference) below `contact_speed_m_s`; gaps of ≤ 2 frames are closed, runs
-   shorter than 2 frames dropped; then each plant is held up to EXTEND_FRAMES more each side while the toe is still
-   below the contact height (so that the lock is released above the floor, where sliding is not skating).
+   `contact_height_m` — the floor the quality measure uses: each frame's source clip's floor, blends interpolated
+   (mgcore.physics.quality.clip_floors / walk_floor_m), never one recomputed from the motion being cleaned — whatever
+   its speed (`contact_speed_m_s` is no gate by default: a fast slide inside the contact band is the worst skate,
+   not a swing); gaps of ≤ 2 frames are closed, runs shorter than 2 frames dropped; then each plant is held up to
+   EXTEND_FRAMES more each side while the toe is still below the contact height.
 2. **Lock.** Each plant's toe is locked at its mean world position over the plant's first `mean_frames` frames
    (Kovar: the whole plant; a bounded window lets the viewer clean a stream with a fixed lookahead, and the toe of a
    planted foot hardly moves anyway). The ankle target keeps the foot's own world rotation:
    `ankle = toe_lock − R_foot · toe_offset`.
 3. **Blend.** The lock weight ramps in over `blend_frames` before a plant and out over as many after it (smoothstep);
-   the ankle target is the lerp of the original ankle and the locked one (its height with w⁴: a released toe lifts
-   before it slides).
+   the ankle target is the lerp of the original ankle and the locked one (its height with w⁴). While a ramp moves
+   the toe along the floor (0 < w < 1) its target is kept at least `contact_height_m` above the floor: a lock is
+   released by lifting the toe, then sliding it to catch up, never by dragging it through the contact band.
 4. **Root height.** Where a leg cannot reach its target (hip–ankle distance beyond 0.995 of the leg's length), the
    root is lowered (at most MAX_ROOT_DROP_M) by the height that makes it reachable, as a max filter then a moving
    average over ±`blend_frames` so that the drop is smooth; where the root is lowered, a foot that is not planted
@@ -29,21 +31,22 @@ after it, so that playing frame by frame or in bulk gives the same frames (Walke
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from mgcore.motion.kinematics import forward_kinematics
-from mgcore.physics.quality import CONTACT_HEIGHT_M, FLOOR_PERCENTILE, foot_joints
+from mgcore.physics.quality import CONTACT_HEIGHT_M, clip_floors, foot_joints, walk_floor_m
 
-CONTACT_SPEED_M_S = 1.0
+CONTACT_SPEED_M_S = math.inf  # no speed gate: a 1 m/s gate let 4 m/s slides inside the band through
 BLEND_FRAMES = 3
 MEAN_FRAMES = 6
 EXTEND_FRAMES = 4
 REACH_FRACTION = 0.995
 MAX_ROOT_DROP_M = 0.05  # a deeper crouch looks worse than the little skate it would remove
 BLOCK = 8
-HISTORY = 30
+HISTORY = 90  # raw frames a block sees before it: a plant (no speed gate: up to ~2 s in band) must start inside
 
 
 @dataclass(frozen=True)
@@ -76,10 +79,10 @@ def legs(skeleton) -> list[Leg]:
     return out
 
 
-def floor_height_m(group, legs_: list[Leg]) -> float:
-    """The floor the source clips set: the FLOOR_PERCENTILE (5th) of their toe heights (both feet)."""
-    toes = [leg.toe for leg in legs_]
-    return float(np.percentile(np.asarray(group.world_pos_m)[:, toes, 1], FLOOR_PERCENTILE))
+def source_floors_m(group, legs_: list[Leg]) -> np.ndarray:
+    """The floor each source clip sets `[C]` (m): mgcore.physics.quality.clip_floors of the legs' toes."""
+    return clip_floors(group.world_pos_m, group.skeleton, group.clip_ranges,
+                       feet=np.array([leg.toe for leg in legs_]))
 
 
 def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -88,10 +91,10 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
-def plants(toe_pos_m: np.ndarray, floor_y: float, fps: float, contact_height_m: float = CONTACT_HEIGHT_M,
+def plants(toe_pos_m: np.ndarray, floor_y, fps: float, contact_height_m: float = CONTACT_HEIGHT_M,
            contact_speed_m_s: float = CONTACT_SPEED_M_S) -> np.ndarray:
-    """`[n]` bool: the toe is planted (height and speed below the thresholds; gaps ≤ 2 frames closed, runs < 2
-    frames dropped)."""
+    """`[n]` bool: the toe is planted (height above `floor_y` — a number or `[n]` per frame — and speed below the
+    thresholds; gaps ≤ 2 frames closed, runs < 2 frames dropped)."""
     n = toe_pos_m.shape[0]
     if n == 0:
         return np.zeros(0, bool)
@@ -196,8 +199,9 @@ class CleanupParams:
 
 
 def clean_arrays(root_pos_m: np.ndarray, local_quat: np.ndarray, world_pos_m: np.ndarray, skeleton, legs_: list[Leg],
-                 floor_y: float, fps: float, params: CleanupParams = CleanupParams()):
-    """Cleaned (root_pos_m [n, 3], local_quat [n, J, 4], world_pos_m [n, J, 3]) of one continuous motion."""
+                 floor_y, fps: float, params: CleanupParams = CleanupParams()):
+    """Cleaned (root_pos_m [n, 3], local_quat [n, J, 4], world_pos_m [n, J, 3]) of one continuous motion;
+    `floor_y`: the floor (m), a number or `[n]` per frame (the source clips' floors under the frames)."""
     n = root_pos_m.shape[0]
     if n == 0:
         return root_pos_m, local_quat, world_pos_m
@@ -205,11 +209,12 @@ def clean_arrays(root_pos_m: np.ndarray, local_quat: np.ndarray, world_pos_m: np
     offsets = np.asarray(skeleton.offsets, dtype=np.float64)
     _, world_rot = forward_kinematics(parents, offsets, local_quat, root_pos_m)
     up = np.array([0.0, 1.0, 0.0])
+    floor_arr = np.broadcast_to(np.asarray(floor_y, dtype=np.float64), (n,))
     targets, weights = [], []
     drop = np.zeros(n)
     for leg in legs_:
         toe = world_pos_m[:, leg.toe]
-        planted = plants(toe, floor_y, fps, params.contact_height_m, params.contact_speed_m_s)
+        planted = plants(toe, floor_arr, fps, params.contact_height_m, params.contact_speed_m_s)
         w, lock = lock_targets(toe, planted, params.blend_frames, params.mean_frames)
         r_foot = world_rot[:, leg.ankle]
         locked_ankle = lock - r_foot @ offsets[leg.toe]
@@ -218,6 +223,10 @@ def clean_arrays(root_pos_m: np.ndarray, local_quat: np.ndarray, world_pos_m: np
         # its own swing height before it slides to catch up.
         wv = np.stack([w, w**4, w], axis=1)
         tgt = ankle + wv * (locked_ankle - ankle)
+        # A ramp slides the toe to catch up: lift it out of the contact band first (release without dragging).
+        ramp = (w > 0) & (w < 1)
+        lift = np.maximum(0.0, floor_arr + params.contact_height_m - (toe[:, 1] + tgt[:, 1] - ankle[:, 1]))
+        tgt[:, 1] += np.where(ramp, lift, 0.0)
         d = tgt - world_pos_m[:, leg.hip]
         reach = REACH_FRACTION * (leg.thigh_m + leg.shin_m)
         r2 = d[:, 0] ** 2 + d[:, 2] ** 2
@@ -280,26 +289,51 @@ def clean_arrays(root_pos_m: np.ndarray, local_quat: np.ndarray, world_pos_m: np
 
 
 class Cleaner:
-    """What cleanup needs of a group, computed once: its legs, floor, fps and parameters."""
+    """What cleanup needs of a group, computed once: its legs, its clips' floors (`clip_floor_m [C]`), fps, the blend
+    window k of the walks it cleans (`window`: blends interpolate the floor; None: a blended frame takes its own
+    clip's floor) and the parameters."""
 
-    def __init__(self, group, params: CleanupParams = CleanupParams()):
+    def __init__(self, group, params: CleanupParams = CleanupParams(), window: int | None = None):
         self.skeleton = group.skeleton
         self.legs = legs(group.skeleton)
-        self.floor_y = floor_height_m(group, self.legs)
+        self.clip_floor_m = source_floors_m(group, self.legs)
         self.fps = float(group.fps)
         self.params = params
+        self.window = window
 
-    def arrays(self, root_pos_m, local_quat, world_pos_m):
-        return clean_arrays(root_pos_m, local_quat, world_pos_m, self.skeleton, self.legs, self.floor_y, self.fps,
-                            self.params)
+    def floor(self, clip, blending) -> np.ndarray:
+        """The floor under frames from clips `clip [n]` (`blending [n]`): mgcore.physics.quality.walk_floor_m."""
+        clip = np.asarray(clip, dtype=np.int64)
+        if self.window is None:
+            return self.clip_floor_m[clip]
+        return walk_floor_m(clip, blending, self.clip_floor_m, self.window)
+
+    def arrays(self, root_pos_m, local_quat, world_pos_m, clip, blending):
+        return clean_arrays(root_pos_m, local_quat, world_pos_m, self.skeleton, self.legs, self.floor(clip, blending),
+                            self.fps, self.params)
 
 
-def clean_frames(frames, group, params: CleanupParams = CleanupParams(), cleaner: Cleaner | None = None):
-    """A cleaned copy of a walk (mgcore.synthesis.walk.WalkFrames): same frames, feet locked where planted. (A `replace`
-    of the frames, so that this module does not import the walker that uses it.)"""
-    c = cleaner or Cleaner(group, params)
-    root, quat, world = c.arrays(frames.root_pos_m, frames.local_quat, frames.world_pos_m)
+def clean_frames(frames, group, params: CleanupParams = CleanupParams(), cleaner: Cleaner | None = None,
+                 window: int | None = None):
+    """A cleaned copy of a walk (mgcore.synthesis.walk.WalkFrames): same frames, feet locked where planted, against
+    the floor of the clip each frame came from (`window`: the walk's blend window, so that blends interpolate it).
+    (A `replace` of the frames, so that this module does not import the walker that uses it.)"""
+    c = cleaner or Cleaner(group, params, window)
+    root, quat, world = c.arrays(frames.root_pos_m, frames.local_quat, frames.world_pos_m, frames.clip,
+                                 frames.blending)
     return replace(frames, root_pos_m=root, local_quat=quat, world_pos_m=world)
+
+
+def clean_clips(group, params: CleanupParams = CleanupParams()) -> np.ndarray:
+    """The source clips themselves cleaned, each on its own floor: world positions `[F, J, 3]` (m) of the group's
+    frames. What "clean" can mean on this data: score it against the same floors (METHOD.md §7)."""
+    c = Cleaner(group, params)
+    out = np.empty_like(np.asarray(group.world_pos_m, dtype=np.float64))
+    clip = np.asarray(group.clip_index, dtype=np.int64)
+    for s, e in np.asarray(group.clip_ranges):  # one call per clip: locks never cross clips
+        out[s:e] = c.arrays(group.root_pos_m[s:e], group.local_quat[s:e], group.world_pos_m[s:e], clip[s:e],
+                            np.zeros(e - s, bool))[2]
+    return out
 
 
 class StreamCleaner:
@@ -367,7 +401,8 @@ class StreamCleaner:
         lo = max(self._base, b0 - HISTORY)
         hi = b0 + BLOCK + self.lookahead
         s, e = lo - self._base, hi - self._base
-        root, quat, world = self.cleaner.arrays(self._raw[0][s:e], self._raw[1][s:e], self._raw[2][s:e])
+        root, quat, world = self.cleaner.arrays(self._raw[0][s:e], self._raw[1][s:e], self._raw[2][s:e],
+                                                self._raw[4][s:e], self._raw[3][s:e])
         k0 = b0 - lo
         block = [root[k0:k0 + BLOCK], quat[k0:k0 + BLOCK], world[k0:k0 + BLOCK]]
         if self._done is None:

@@ -8,8 +8,14 @@ Definitions
 -----------
 - **Feet** (`foot_joints`): per side the toe joint (the proximal joint of the first toe bone), else the distal joint
   of the foot bone, else the ankle; from mgcore.physics.body's name heuristics.
-- **Floor**: per clip, the 5th percentile of both toes' heights (y). h = toe height above the floor. Optionally
-  (`floor_window_s`) a local floor, the same percentile within a sliding window, for floors that are not level.
+- **Floor**: a property of the data, never of the motion scored (METHOD.md §7). Each *source* clip's floor is the
+  5th percentile of both toes' heights (y) over that clip (`clip_floors`); a walk carries, frame by frame, the floor
+  of the clip each frame came from, blends interpolating it with the blend's own weights (`walk_floor_m`), and the
+  raw walk, the cleaned walk and the source clips are all scored against those same floors (`frame_quality(...,
+  floor_m=...)`). A floor recomputed from the motion scored moves with it: footskate cleanup lowers the toes a few
+  mm, such a floor follows, the contact band shrinks and the score falls although the feet still slide. h = toe
+  height above the floor. Optionally (`floor_window_s`, source clips only) a local floor, the same percentile within a
+  sliding window, for floors that are not level.
 - **Contact**: h < H = 2.5 cm.
 - **Foot skate** (MANN, Zhang et al. 2018): s = v·(2 − 2^{h/H}) for h < H, else 0, with v the toe's horizontal (xz)
   speed in m/s from central differences inside each clip (one-sided at clip ends, never across clips). Below the
@@ -23,7 +29,8 @@ Definitions
 - **Confidence**: `bootstrap_ci`, a seeded percentile bootstrap (≥ 1,000 resamples) over any units (walks, clips).
 
 Public API (see the docstrings):
-`foot_joints(skeleton)`, `frame_quality(...) -> FrameQuality`, `source_reference(group, body) -> QualityReference`,
+`foot_joints(skeleton)`, `clip_floors(...)`, `walk_floor_m(...)`, `frame_quality(...) -> FrameQuality`,
+`source_reference(group, body) -> QualityReference`,
 `summarize(fq, ...) -> dict`, `measure_motion(...) -> dict`, `measure_walk(frames, group, body, window, ...) -> dict`,
 `measure_frames(world_pos_m, blending, skeleton, dt_s, window, reference=...) -> dict`,
 `clip_summaries(fq, names, reference) -> list[dict]`, `concat_frame_quality(parts)`,
@@ -78,6 +85,57 @@ def foot_joints(skeleton) -> np.ndarray:
         names = ", ".join(skeleton.names[:8])
         raise ValueError(f"no foot found: no toe, foot or shank bone among the joints ({names}, ...)")
     return np.array(feet[:2] if len(feet) > 2 else feet, dtype=np.int64)
+
+
+# --- The floor (a property of the source data) -----------------------------------------------------------------
+
+
+def clip_floors(world_pos_m: np.ndarray, skeleton, clip_ranges=None, feet: np.ndarray | None = None) -> np.ndarray:
+    """Each source clip's floor `[C]` (m): the FLOOR_PERCENTILE (5th) of both toes' heights over the clip."""
+    pos = np.asarray(world_pos_m, dtype=np.float64)
+    ranges = _ranges(clip_ranges, pos.shape[0])
+    feet = foot_joints(skeleton) if feet is None else np.asarray(feet)
+    y = pos[:, feet, 1]
+    return np.array([np.percentile(y[s:e], FLOOR_PERCENTILE) for s, e in ranges])
+
+
+def blend_alpha(window: int) -> np.ndarray:
+    """Kovar's weight of A in the p-th blended frame, α(p) = 2((p+1)/k)³ − 3((p+1)/k)² + 1, p = 0..k−1 `[k]`: the
+    same as mgcore.synthesis.walk.blend_weights (a layer above; tests/physics/test_quality.py checks they agree)."""
+    t = (np.arange(int(window), dtype=np.float64) + 1.0) / int(window)
+    return 2.0 * t**3 - 3.0 * t**2 + 1.0
+
+
+def walk_floor_m(clip: np.ndarray, blending: np.ndarray, clip_floor_m: np.ndarray, window: int,
+                 transition_frames=None) -> np.ndarray:
+    """The floor under each frame of a walk `[F]` (m): the floor of the source clip the frame came from (`clip [F]`,
+    indices into `clip_floor_m [C]`); in a blend of k frames α(p)·floor(A) + (1 − α(p))·floor(B), as the blend mixes
+    the poses (A: the clip of its first frame, B: of its last). Blends start at `transition_frames` (walk indices of
+    each transition's first blended frame; may be negative for a window that begins inside a blend) or, without
+    them, every k frames along each run of `blending`. A blend cut by the window's start takes its visible clips."""
+    clip = np.asarray(clip, dtype=np.int64)
+    floors = np.asarray(clip_floor_m, dtype=np.float64)
+    n, k = clip.shape[0], int(window)
+    out = floors[clip].astype(np.float64)
+    if n == 0 or k < 1:
+        return out
+    if transition_frames is not None:
+        st = np.asarray(list(transition_frames), dtype=np.int64).reshape(-1)
+        st = st[(st + k > 0) & (st < n)]
+    else:
+        st = transition_spans_from_blending(blending, k)[:, 0]
+    if st.size == 0:
+        return out
+    p = np.arange(k)
+    idx = st[:, None] + p  # [T, k]
+    inside = (idx >= 0) & (idx < n)
+    first = np.clip(st, 0, n - 1)
+    last = np.clip(st + k - 1, 0, n - 1)
+    fa, fb = floors[clip[first]], floors[clip[last]]
+    alpha = blend_alpha(k)
+    val = alpha[None, :] * fa[:, None] + (1.0 - alpha[None, :]) * fb[:, None]
+    out[idx[inside]] = val[inside]
+    return out
 
 
 # --- Per-frame numbers ------------------------------------------------------------------------------------------
@@ -172,14 +230,19 @@ def com_weights(body) -> np.ndarray:
 
 def frame_quality(world_pos_m: np.ndarray, skeleton, dt_s: float, clip_ranges=None, *, body=None,
                   linear: np.ndarray | None = None, angular: np.ndarray | None = None,
-                  feet: np.ndarray | None = None, floor_window_s: float | None = None) -> FrameQuality:
+                  feet: np.ndarray | None = None, floor_window_s: float | None = None,
+                  floor_m: np.ndarray | None = None) -> FrameQuality:
     """Per-frame numbers of a motion: world_pos_m `[F, J, 3]` (m, y up), `skeleton` (for the feet and, without
     `body`, a default 75 kg male body for the COM), dt_s, clip_ranges `[C, 2]` (default: one clip). `linear` /
     `angular` `[F, 3]` (kg·m/s, kg·m²/s, e.g. mgcore.physics.body.Momentum.linear/.angular) give the momentum jumps.
 
     `floor_window_s`: None (METHOD.md §7) takes one floor per clip; a duration takes, at each frame, the 5th
     percentile of the toe heights within ±floor_window_s/2 inside the clip, for captures whose floor is not level
-    (cmu-walks rises ~2 cm per step) and walks stitched from them. `floor_m` is then each clip's mean floor."""
+    (cmu-walks rises ~2 cm per step) and walks stitched from them. `floor_m` is then each clip's mean floor.
+
+    `floor_m`: the floor to score against, given by the data (METHOD.md §7): `[C]` one per clip, or `[F]` one per
+    frame (a walk: `walk_floor_m`). None takes it from this motion, which is right only for the source clips
+    themselves; a synthesized or cleaned motion must be given its source's floor."""
     pos = np.asarray(world_pos_m, dtype=np.float64)
     n = pos.shape[0]
     ranges = _ranges(clip_ranges, n)
@@ -188,7 +251,17 @@ def frame_quality(world_pos_m: np.ndarray, skeleton, dt_s: float, clip_ranges=No
     if body is None:
         body = build_body(skeleton)
     toes = pos[:, feet]  # [F, K, 3]
-    if floor_window_s is None:
+    if floor_m is not None:
+        given = np.asarray(floor_m, dtype=np.float64).reshape(-1)
+        if given.shape[0] == len(ranges) and given.shape[0] != n:
+            per_frame = np.repeat(given, ranges[:, 1] - ranges[:, 0])
+        elif given.shape[0] == n:
+            per_frame = given
+        else:
+            raise ValueError(f"floor_m has {given.shape[0]} values for {len(ranges)} clips of {n} frames")
+        floor = np.array([per_frame[s:e].mean() for s, e in ranges])
+        height = toes[:, :, 1] - per_frame[:, None]
+    elif floor_window_s is None:
         floor = np.array([np.percentile(toes[s:e, :, 1], FLOOR_PERCENTILE) for s, e in ranges])
         height = toes[:, :, 1] - np.repeat(floor, ranges[:, 1] - ranges[:, 0])[:, None]
     else:
@@ -245,12 +318,14 @@ class QualityReference:
     com_dv_p99_m_s: float
     lin_jump_p99_kg_m_s: float | None
     ang_jump_p99_kg_m2_s: float | None
+    clip_floor_m: tuple[float, ...] | None = None  # each source clip's floor (m): what a walk is scored against
 
     def to_dict(self) -> dict:
         return {"source_foot_skate_m_s": self.foot_skate_m_s, "source_contact_fraction": self.contact_fraction,
                 "source_root_dv_p99_m_s": self.root_dv_p99_m_s, "source_com_dv_p99_m_s": self.com_dv_p99_m_s,
                 "source_lin_jump_p99_kg_m_s": self.lin_jump_p99_kg_m_s,
-                "source_ang_jump_p99_kg_m2_s": self.ang_jump_p99_kg_m2_s}
+                "source_ang_jump_p99_kg_m2_s": self.ang_jump_p99_kg_m2_s,
+                "source_clip_floor_m": None if self.clip_floor_m is None else list(self.clip_floor_m)}
 
 
 def _p99(x: np.ndarray | None) -> float | None:
@@ -265,7 +340,8 @@ def reference_from(fq: FrameQuality) -> QualityReference:
     return QualityReference(foot_skate_m_s=float(fq.skate_m_s.mean()), contact_fraction=float(fq.contact.mean()),
                             root_dv_p99_m_s=_p99(fq.root_dv_m_s), com_dv_p99_m_s=_p99(fq.com_dv_m_s),
                             lin_jump_p99_kg_m_s=_p99(fq.lin_jump_kg_m_s),
-                            ang_jump_p99_kg_m2_s=_p99(fq.ang_jump_kg_m2_s))
+                            ang_jump_p99_kg_m2_s=_p99(fq.ang_jump_kg_m2_s),
+                            clip_floor_m=tuple(float(v) for v in fq.floor_m))
 
 
 def source_reference(group, body, momentum=None, floor_window_s: float | None = None) -> QualityReference:
@@ -415,7 +491,7 @@ def walk_momentum(frames, group, body):
 def measure_frames(world_pos_m: np.ndarray, blending: np.ndarray, skeleton, dt_s: float, window: int, *,
                    reference: QualityReference, transition_frames=None, body=None,
                    linear: np.ndarray | None = None, angular: np.ndarray | None = None,
-                   floor_window_s: float | None = None) -> dict:
+                   floor_window_s: float | None = None, floor_m: np.ndarray | None = None) -> dict:
     """Quality of a synthesized motion given as arrays: world_pos_m `[F, J, 3]` (m), blending `[F]` bool, the
     skeleton, dt_s and the blend window k; one clip (continuous frames). For a live viewer's last frames too.
 
@@ -423,7 +499,9 @@ def measure_frames(world_pos_m: np.ndarray, blending: np.ndarray, skeleton, dt_s
     blended frame), else from the blending mask. `linear`/`angular` `[F, 3]` add the momentum jumps. Keys: those of
     `summarize` with the blend mask, spans and reference (`foot_skate_m_s`, `foot_skate_blend_m_s`,
     `source_foot_skate_m_s`, `contact_fraction`, `transitions`, `X_transition_ratio`, ...), and `foot_skate_ratio` =
-    foot_skate_m_s / source_foot_skate_m_s."""
+    foot_skate_m_s / source_foot_skate_m_s. `floor_m [F]`: the floor under each frame, from the source clips
+    (`walk_floor_m`); None takes the motion's own 5th percentile, which moves with the motion (METHOD.md §7) and is
+    kept only for motions without a known source."""
     n = int(np.asarray(world_pos_m).shape[0])
     if n == 0:
         raise ValueError("the motion has no frames")
@@ -435,8 +513,9 @@ def measure_frames(world_pos_m: np.ndarray, blending: np.ndarray, skeleton, dt_s
     else:
         spans = transition_spans_from_blending(blending, window)
     fq = frame_quality(world_pos_m, skeleton, dt_s, None, body=body, linear=linear, angular=angular,
-                       floor_window_s=floor_window_s)
+                       floor_window_s=None if floor_m is not None else floor_window_s, floor_m=floor_m)
     out = summarize(fq, blend_mask=blending, transition_spans=spans, reference=reference)
+    out["floor_m"] = float(np.mean(fq.floor_m))
     src = reference.foot_skate_m_s
     out["foot_skate_ratio"] = out["foot_skate_m_s"] / src if src and src > 0 else None
     return out
@@ -449,18 +528,23 @@ def measure_walk(frames, group, body, window: int, *, reference: QualityReferenc
     `[t.frame for t in walker.transitions]`), else from the blending mask. `reference`: the source's
     QualityReference (computed from `group` when None; pass it when measuring many walks of one group).
     `momentum=False` skips the momentum jumps (the costly part: forward kinematics and momenta). `floor_window_s`:
-    see frame_quality (use the same for the reference)."""
+    see frame_quality (used for the reference's clip floors).
+
+    The floor is the source's (METHOD.md §7): each frame is scored against the floor of the clip it came from
+    (`reference.clip_floor_m`, blends interpolated: `walk_floor_m`), so the raw walk, its cleaned copy and the source
+    clips share one floor; `floor_m` in the result is the mean floor under the walk."""
     if len(frames) == 0:
         raise ValueError("the walk has no frames")
-    if reference is None:
+    if reference is None or reference.clip_floor_m is None:
         reference = source_reference(group, body, floor_window_s=floor_window_s)
+    floor = walk_floor_m(frames.clip, frames.blending, np.asarray(reference.clip_floor_m), window, transition_frames)
     lin = ang = None
     if momentum:
         mom = walk_momentum(frames, group, body)
         lin, ang = mom.linear, mom.angular
     return measure_frames(frames.world_pos_m, frames.blending, group.skeleton, group.dt_s, window,
                           reference=reference, transition_frames=transition_frames, body=body, linear=lin,
-                          angular=ang, floor_window_s=floor_window_s)
+                          angular=ang, floor_m=floor)
 
 
 # --- Bootstrap ----------------------------------------------------------------------------------------------------

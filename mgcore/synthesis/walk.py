@@ -358,7 +358,7 @@ class Walker:
             from mgcore.physics.footskate import Cleaner, StreamCleaner
 
             if self._cleaner is None:
-                self._cleaner = Cleaner(self._group)
+                self._cleaner = Cleaner(self._group, window=self._graph.window)
             self._stream = StreamCleaner(self._cleaner)
         self._cleanup = on
 

@@ -20,15 +20,19 @@ def toe_track(n=60):
     return pos
 
 
-def test_plants_are_found_on_the_floor_and_slow():
+def test_plants_are_found_in_the_contact_band_whatever_their_speed():
     pos = toe_track()
     planted = footskate.plants(pos, 0.0, 30.0)
     assert planted[20:35].all() and not planted[:19].any() and not planted[36:].any()
-    # a fast toe on the floor is no plant; one dipping in for a frame is not either
+    # a fast slide inside the band is the worst skate: it is a plant (no 1 m/s gate letting 4 m/s slides through)
     fast = pos.copy()
-    fast[:, 0] = 0.2 * np.arange(60)
-    fast[:, 1] = 0.0
-    assert not footskate.plants(fast, 0.0, 30.0).any()
+    fast[:, 0] = 0.15 * np.arange(60)  # 4.5 m/s at 30 fps
+    fast[:, 1] = 0.01
+    assert footskate.plants(fast, 0.0, 30.0).all()
+    # an explicit speed gate still works, and the floor may vary per frame
+    assert not footskate.plants(fast, 0.0, 30.0, contact_speed_m_s=1.0).any()
+    assert not footskate.plants(fast, np.full(60, -0.05), 30.0).any()
+    # one dipping in for a frame is not a plant
     dip = toe_track()
     dip[:, 1] = 0.08
     dip[40, 1] = 0.0
@@ -71,7 +75,7 @@ def games105_walk(games105_db):
 
 def test_cleaned_walk_locks_planted_toes_and_keeps_the_skeleton(games105_walk):
     group, _, raw = games105_walk
-    c = footskate.Cleaner(group)
+    c = footskate.Cleaner(group, window=_.window)
     clean = footskate.clean_frames(raw, group, cleaner=c)
     sk = group.skeleton
     world, _ = forward_kinematics(np.asarray(sk.parents), np.asarray(sk.offsets), clean.local_quat, clean.root_pos_m)
@@ -83,12 +87,16 @@ def test_cleaned_walk_locks_planted_toes_and_keeps_the_skeleton(games105_walk):
     locked = 0
     for leg in c.legs:
         toe = raw.world_pos_m[:, leg.toe]
-        w, target = footskate.lock_targets(toe, footskate.plants(toe, c.floor_y, c.fps))
+        w, target = footskate.lock_targets(toe, footskate.plants(toe, c.floor(raw.clip, raw.blending), c.fps))
         full = w == 1
         locked += int(full.sum())
         reach = np.linalg.norm(clean.world_pos_m[:, leg.hip] - clean.world_pos_m[:, leg.ankle], axis=1)
         ok = full & (reach < 0.99 * (leg.thigh_m + leg.shin_m))  # where the leg could reach, the toe is on its lock
         np.testing.assert_allclose(clean.world_pos_m[ok, leg.toe], target[ok], atol=1e-6)
+        ramp = (w > 0) & (w < 1) & (reach < 0.99 * (leg.thigh_m + leg.shin_m))
+        # a ramp lifts the toe out of the contact band before it slides (no drag along the floor)
+        floor = c.floor(raw.clip, raw.blending)
+        assert np.all(clean.world_pos_m[ramp, leg.toe, 1] - floor[ramp] >= footskate.CONTACT_HEIGHT_M - 1e-6)
         free = w == 0
         far = free & (drop < 1e-9)
         np.testing.assert_allclose(clean.world_pos_m[far, leg.toe], toe[far], atol=1e-9)  # untouched away from plants
@@ -104,7 +112,7 @@ def skate_numbers(group, graph, seeds=(0, 1, 2), seconds=20.0):
     out = []
     for seed in seeds:
         raw = Walker(graph, seed=seed).take_seconds(seconds)
-        clean = footskate.clean_frames(raw, group)
+        clean = footskate.clean_frames(raw, group, window=graph.window)
         q0 = quality.measure_walk(raw, group, body, graph.window, reference=ref, momentum=False)
         q1 = quality.measure_walk(clean, group, body, graph.window, reference=ref, momentum=False)
         out.append((q0, q1))

@@ -285,3 +285,72 @@ def test_mg_walk_json_reports_the_walks_quality(capsys, tmp_path):
                 "com_dv_transition_ratio", "lin_jump_transition_ratio", "ang_jump_transition_ratio"):
         assert q[key] is None or q[key] >= 0.0, key
     assert 0.0 < q["source_foot_skate_m_s"] < 0.1
+
+
+# --- The floor belongs to the data (METHOD.md §7) ------------------------------------------------------------------
+
+
+def test_blend_alpha_is_the_walks_blend_weight():
+    from mgcore.synthesis.walk import blend_weights
+
+    for k in (1, 2, 5, 10, 30):
+        np.testing.assert_array_equal(quality.blend_alpha(k), blend_weights(k))
+
+
+def test_walk_floor_takes_each_frames_clip_floor_and_interpolates_blends():
+    floors = np.array([0.0, 0.02, -0.01])
+    k = 4
+    clip = np.array([0] * 6 + [0, 0, 1, 1] + [1] * 5 + [2, 2, 2, 2] + [2] * 3)
+    blending = np.zeros(clip.shape[0], bool)
+    blending[6:10] = True
+    blending[15:19] = True  # back to back with nothing between would also work: blends start every k frames
+    clip[15:17] = 1
+    got = quality.walk_floor_m(clip, blending, floors, k)
+    a = quality.blend_alpha(k)
+    np.testing.assert_allclose(got[:6], 0.0)
+    np.testing.assert_allclose(got[6:10], a * 0.0 + (1 - a) * 0.02)
+    np.testing.assert_allclose(got[10:15], 0.02)
+    np.testing.assert_allclose(got[15:19], a * 0.02 + (1 - a) * -0.01)
+    np.testing.assert_allclose(got[19:], -0.01)
+    # given transition starts (a window that begins inside a blend: its start is negative)
+    np.testing.assert_allclose(quality.walk_floor_m(clip, blending, floors, k, [6, 15]), got)
+    tail = quality.walk_floor_m(clip[8:], blending[8:], floors, k, [-2, 7])
+    np.testing.assert_allclose(tail[:2], 0.02)  # a blend cut by the window's start: only its B side is visible
+    np.testing.assert_allclose(tail[7:], got[15:])
+
+
+def test_lowering_the_toes_cannot_lower_the_score_on_a_fixed_floor():
+    """What footskate cleanup did to the old measure: it lowers planted toes a few mm; a floor taken from the motion
+    follows them, the contact band shrinks and fewer sliding frames are scored. On the source's floor the same
+    lowering can only add contact."""
+    n = 300
+    t = np.arange(n) / 30.0
+    toe_y = 0.03 + 0.03 * np.sin(2 * np.pi * t)  # a toe that dips to the floor once a second
+    toe_x = 0.02 * np.sin(7 * t)  # and slides a little all the time
+    raw = motion(n, toe_y, toe_x)
+    low = raw.copy()
+    dip = raw[:, [LTOE, RTOE], 1] < 0.004  # the plants: the lowest frames
+    low[:, [LTOE, RTOE], 1] -= np.where(dip, 0.008, 0.0)  # "cleanup": the low toes sink 8 mm, nothing stops sliding
+    floor = quality.clip_floors(raw, SKELETON)
+    fixed_raw = quality.frame_quality(raw, SKELETON, 1 / 30, floor_m=floor)
+    fixed_low = quality.frame_quality(low, SKELETON, 1 / 30, floor_m=floor)
+    assert fixed_low.skate_m_s.mean() >= fixed_raw.skate_m_s.mean() - 1e-12
+    assert fixed_low.contact.mean() >= fixed_raw.contact.mean()
+    own_low = quality.frame_quality(low, SKELETON, 1 / 30)  # the floor that moves with the motion
+    assert own_low.skate_m_s.mean() < 0.9 * fixed_raw.skate_m_s.mean()  # the artefact this test guards against
+
+
+def test_a_cleaned_walk_is_scored_on_the_raw_walks_floor(synth_walk):
+    from mgcore.physics.footskate import clean_frames
+
+    group, graph, walker, frames, body = synth_walk
+    ref = quality.source_reference(group, body)
+    clean = clean_frames(frames, group, window=graph.window)
+    q0 = quality.measure_walk(frames, group, body, graph.window, reference=ref, momentum=False)
+    q1 = quality.measure_walk(clean, group, body, graph.window, reference=ref, momentum=False)
+    assert q1["floor_m"] == q0["floor_m"]
+    floors = quality.walk_floor_m(frames.clip, frames.blending, np.asarray(ref.clip_floor_m), graph.window)
+    own = quality.clip_floors(clean.world_pos_m, group.skeleton)[0]
+    assert own < float(np.mean(floors))  # cleanup lowers the toes: its own floor would have moved down
+    fq = quality.frame_quality(clean.world_pos_m, group.skeleton, group.dt_s, floor_m=floors)
+    assert q1["foot_skate_m_s"] == pytest.approx(float(fq.skate_m_s.mean()))
