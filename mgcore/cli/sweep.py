@@ -49,6 +49,9 @@ def register(sub) -> None:
                    "momentum (default %(default)s)")
     p.add_argument("--no-skate", action="store_true", help="do not measure the walks' foot skate")
     p.add_argument("--control-seed", type=int, default=0, help="seed of the random control filter (default 0)")
+    p.add_argument("--eval-walks", type=int, default=None, metavar="N",
+                   help="common evaluation walks per front graph for the verdicts with power and the calibration "
+                   "(default 200; 0: none)")
     p.add_argument("--policy", choices=("uniform", "weighted"), default="uniform",
                    help="walk choice at each node, as `mg walk` (default uniform)")
     p.add_argument("--modes", default=None, help="comma list of pointcloud, momentum, hybrid (default: all three)")
@@ -109,6 +112,8 @@ def run(args: argparse.Namespace) -> int:
     fine = None if args.no_fair else FineGrids(*counts)
     if not args.seconds > 0:
         raise CLIError(f"--seconds must be > 0, got {args.seconds}")
+    if args.eval_walks is not None and args.eval_walks < 0:
+        raise CLIError(f"--eval-walks must be >= 0, got {args.eval_walks}")
     if args.walks < 1:
         raise CLIError(f"--walks must be >= 1, got {args.walks}")
     if not (args.min_transition >= 0 and args.min_transition < float("inf")):
@@ -135,11 +140,12 @@ def run(args: argparse.Namespace) -> int:
     t3 = time.perf_counter()
 
     seeds = list(range(args.seed, args.seed + args.walks))
-    progress, finish = _progress(len(grid), quiet=args.no_progress)
+    progress, finish = _progress(len(grid), quiet=args.no_progress)  # the total grows to the fine grids' graphs
     try:
         res = run_sweep(db, group, grid, seconds=args.seconds, seeds=seeds, policy=args.policy, progress=progress,
                         min_transition_s=args.min_transition, fine=fine, skate=not args.no_skate,
-                        control_seed=args.control_seed, candidates=args.candidates)
+                        control_seed=args.control_seed, candidates=args.candidates, body=body, momentum=momentum,
+                        eval_walks=args.eval_walks)
     except ValueError as exc:
         raise CLIError(str(exc)) from None
     finally:
@@ -168,9 +174,21 @@ def run(args: argparse.Namespace) -> int:
           + f"; writing outputs {t_out:.2f} s")
     for c in an.claims:
         print(f"  [{c.verdict}] {c.statement}")
-    for c in an.fair:
-        print(f"  [fair: {c.verdict()}] {c.a} vs {c.b}, {c.metric} at equal coverage "
-              f"(median {c.median_change():+.1f} %)")
+    if an.power is not None:
+        from mgcore.study.power import STUDY_METRICS
+
+        cal = an.power.calibration
+        print(f"power: {res.info['power']['graphs']} front graphs × {res.info['power']['eval_walks']} common "
+              "evaluation walks; calibration (A/A no difference / injected 0.8× lower / MDE):")
+        for m in cal.aa:
+            aa, inj = cal.aa[m], cal.injected[m]
+            mde = 100 * cal.mde.get(m, float("nan"))
+            print(f"  {STUDY_METRICS[m]}: {aa[0]}/{aa[1]} / {inj[0]}/{inj[1]} / {mde:.0f} %"
+                  f" (robust to the graph realization: {100 * cal.mde_robust.get(m, float('nan')):.0f} %)")
+        for c, r in zip(an.power.comparisons, an.power.robust, strict=True):
+            print(f"  [{c.summary.kind} | robust {r.summary.kind}] {c.a} vs {c.b}, {STUDY_METRICS[c.metric]} "
+                  f"(median {100 * c.summary.median_effect:+.0f} %, MDE {100 * c.summary.median_mde:.0f} % | "
+                  f"{100 * r.summary.median_mde:.0f} %)")
     for key in ("results", "fronts", "table", "summary"):
         print(f"wrote {files[key]}")
     n_charts = sum(1 for k in files if k.startswith("chart_"))
@@ -191,7 +209,7 @@ def _progress(total: int, quiet: bool):
     task = bar.add_task("sweep", total=total)
     bar.start()
 
-    def update(done: int, _total: int) -> None:
-        bar.update(task, completed=done)
+    def update(done: int, total_now: int) -> None:
+        bar.update(task, completed=done, total=total_now)
 
     return update, bar.stop

@@ -232,3 +232,56 @@ def _fronts_figure(plt, t, boot, sup: str):
     fig.suptitle("\n".join(textwrap.wrap(sup + FIGURES["fronts"][0], 100)), fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def write_answer_chart(studies: dict, path: str | Path, pairs=(("hybrid", "pointcloud"), ("hybrid", "random")),
+                       metric: str = "walk_mean_D") -> Path | None:
+    """docs/experiment.md's figure: per data set (columns) and comparison (rows), the change of a against b at each
+    coverage level with its 95 % interval on the walks (dark) and robust to the graph realization (light), the ±δ
+    equivalence band and the injected −20 %. `studies`: name → mgcore.study.power.Study (None: skipped)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mgcore.study.paired import DELTA
+
+    names = [n for n, st in studies.items() if st is not None]
+    if not names:
+        return None
+    fig, axes = plt.subplots(len(pairs), len(names), figsize=(3.2 * len(names), 2.6 * len(pairs)), squeeze=False,
+                             sharey=True)
+    for j, n in enumerate(names):
+        st = studies[n]
+        for i, (a, b) in enumerate(pairs):
+            ax = axes[i][j]
+            ax.axhspan(-100 * DELTA, 100 * DELTA, color="0.9", zorder=0)
+            ax.axhline(0, color="0.5", lw=0.8)
+            ax.axhline(-20, color="C3", lw=0.8, ls=":")
+            for robust, color, width in ((True, "C0", 6), (False, "C1", 2)):
+                c = st.get(a, b, metric, robust=robust)
+                if c is None or not c.verdicts:
+                    continue
+                x = c.levels
+                eff = np.array([100 * v.effect for v in c.verdicts])
+                lo = np.array([100 * v.ci[0] for v in c.verdicts])
+                hi = np.array([100 * v.ci[1] for v in c.verdicts])
+                ax.vlines(x, np.maximum(lo, -100), np.minimum(hi, 300), color=color, lw=width, alpha=0.35 if robust
+                          else 0.9, label="robust 95 % CI" if robust else "walks 95 % CI")
+                if not robust:
+                    ax.plot(x, eff, "o", color="C1", ms=3)
+            ax.set_ylim(-100, 150)
+            ax.set_title(f"{n}: {a} vs {b}", fontsize=9)
+            if i == len(pairs) - 1:
+                ax.set_xlabel("coverage")
+            if j == 0:
+                ax.set_ylabel("change of mean D (%)")
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, metadata={"Software": None})
+    plt.close(fig)
+    path = Path(path)
+    atomic_write(path, lambda f: f.write(buf.getvalue()), mode="wb")
+    return path

@@ -114,13 +114,17 @@ CORRECTIONS = {"holm": holm, "bh": lambda p, alpha=ALPHA: benjamini_hochberg(p),
 
 
 def level_verdicts(a, b, delta: float = DELTA, alpha: float = ALPHA, power: float = POWER,
-                   correction: str = "holm") -> list[Verdict]:
+                   correction: str = "holm", extra_var=None) -> list[Verdict]:
     """One Verdict per row (coverage level) of paired samples `a, b [L, n]`; "lower"/"higher" only where the
     adjusted p (`correction`: "holm", "bh" or "none" across the L rows) is below alpha; equivalence by TOST at alpha
-    per row (each level's own claim, so no correction is needed for it)."""
+    per row (each level's own claim, so no correction is needed for it). `extra_var` (a number or `[L]`): variance
+    of the log ratio that the paired units do not see (e.g. which of many equally good graphs an arm happened to
+    get), added to SE²."""
     if correction not in CORRECTIONS:
         raise ValueError(f"correction must be one of {sorted(CORRECTIONS)}, got {correction!r}")
     lr, se, n = paired_stats(a, b)
+    if extra_var is not None:
+        se = np.sqrt(se * se + np.maximum(np.broadcast_to(np.asarray(extra_var, np.float64), se.shape), 0.0))
     t = _t()
     df = np.maximum(n - 1, 1)
     m = math.log1p(delta)

@@ -421,6 +421,7 @@ class WalkParts:
     skate_sum: np.ndarray | None = None
     frames: np.ndarray | None = None
     blend: np.ndarray | None = None  # [S, 2]: Σ foot skate and frames of the blended frames
+    outcome_sums: dict | None = None  # name → [S, C] Σ of each transition outcome (replay_quality.OUTCOMES)
 
     @property
     def walk_mean_D(self) -> np.ndarray:
@@ -435,6 +436,13 @@ class WalkParts:
             return None
         return self.skate_sum.sum(axis=1) / np.maximum(self.frames.sum(axis=1), 1)
 
+    def outcome(self, name: str) -> np.ndarray | None:
+        """[S] each walk's mean of a transition outcome over its transitions (NaN without one), or None."""
+        if not self.outcome_sums or name not in self.outcome_sums:
+            return None
+        n = self.n_trans.sum(axis=1)
+        return np.divide(self.outcome_sums[name].sum(axis=1), n, out=np.full(n.shape, np.nan), where=n > 0)
+
 
 def walk_parts(graph, seeds: Sequence[int], n_frames: int, policy: str = "uniform", *,
                min_transition_s: float = 1.0, skate=None) -> WalkParts:
@@ -443,11 +451,12 @@ def walk_parts(graph, seeds: Sequence[int], n_frames: int, policy: str = "unifor
     n_clips = int(np.asarray(graph.group.clip_ranges).shape[0])
     d_sum = np.zeros((len(seeds), n_clips))
     n_trans = np.zeros((len(seeds), n_clips))
-    sk = fr = bl = None
+    sk = fr = bl = osum = None
     if skate is not None:
         sk, fr, bl = np.zeros((len(seeds), n_clips)), np.zeros((len(seeds), n_clips)), np.zeros((len(seeds), 2))
+        osum = {name: np.zeros((len(seeds), n_clips)) for name in skate.outcomes}
     if graph.is_empty:
-        return WalkParts(d_sum, n_trans, sk, fr, bl)
+        return WalkParts(d_sum, n_trans, sk, fr, bl, osum)
     tab = WalkTables.from_graph(graph)
     gskate = skate.for_graph(graph, tab) if skate is not None else None
     for s, seed in enumerate(seeds):  # a handful of seeds
@@ -458,7 +467,9 @@ def walk_parts(graph, seeds: Sequence[int], n_frames: int, policy: str = "unifor
         n_trans[s] = np.bincount(clip[is_t], minlength=n_clips)
         if gskate is not None:
             sk[s], fr[s], bl[s] = gskate.walk_sums(edges, n_frames, n_clips)
-    return WalkParts(d_sum, n_trans, sk, fr, bl)
+            for name, vals in gskate.transition_outcomes(edges).items():
+                osum[name][s] = np.bincount(clip[is_t], weights=vals, minlength=n_clips)
+    return WalkParts(d_sum, n_trans, sk, fr, bl, osum)
 
 
 def walk_distances(graph, seeds: Sequence[int], n_frames: int, policy: str = "uniform",
@@ -485,7 +496,8 @@ BEFORE_COLUMNS = ("before_nodes", "before_edges", "before_transitions", "before_
                   "before_density_directed", "before_mean_D")
 WALK_COLUMNS = ("walk_mean_D", "walk_std_D", "walk_min_D", "walk_max_D", "walk_transitions", "walks_without_transition",
                 "transitions_per_s")
-QUALITY_COLUMNS = ("foot_skate_m_s", "foot_skate_std_m_s", "foot_skate_blend_m_s")
+OUTCOME_COLUMNS = ("com_dv_ratio", "ang_jump_ratio", "speed_mismatch_m_s")  # = replay_quality.OUTCOMES
+QUALITY_COLUMNS = ("foot_skate_m_s", "foot_skate_std_m_s", "foot_skate_blend_m_s", *OUTCOME_COLUMNS)
 TIMING_COLUMNS = ("graph_s", "walk_s")
 COLUMNS = ("grid", "mode", "pc", "lin", "ang", "grf", "torque", *STATS_COLUMNS, *BEFORE_COLUMNS, *WALK_COLUMNS,
            *QUALITY_COLUMNS, *TIMING_COLUMNS)
@@ -508,6 +520,7 @@ class SweepResult:
     info: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
     parts: dict[str, np.ndarray] = field(default_factory=dict)
+    evaluation: object = None  # mgcore.study.power.Evaluation: the fronts scored on common evaluation walks
 
     def __len__(self) -> int:
         return int(self.table["mode"].shape[0])
@@ -571,10 +584,14 @@ class GraphSpec:
     grf: float = math.nan
     torque: float = math.nan
     keep: int = -1  # random control: candidates kept
+    control_seed: int = -1  # random control: its seed (−1: the sweep's control_seed)
 
 
-def sweep_specs(grid: Grid, db=None, fine: FineGrids | None = None, control: bool = True) -> list[GraphSpec]:
-    """The graphs of a sweep: `grid` (the report's), then the fine grids and the random control (if `fine`)."""
+def sweep_specs(grid: Grid, db=None, fine: FineGrids | None = None, control: bool = True,
+                extra_control_seeds: Sequence[int] = ()) -> list[GraphSpec]:
+    """The graphs of a sweep: `grid` (the report's), then the fine grids and the random control (if `fine`), then
+    the random control again with each of `extra_control_seeds` (grid "control1", "control2", …: the A/A arms of the
+    study's calibration, mgcore.study.power)."""
     modes, pc, lin, ang = grid.points()
     specs = [GraphSpec("report", str(m), float(a), float(b), float(c)) for m, a, b, c in zip(modes, pc, lin, ang)]
     if fine is None or db is None:
@@ -598,6 +615,10 @@ def sweep_specs(grid: Grid, db=None, fine: FineGrids | None = None, control: boo
                 for b in h["ang"]:
                     specs.append(GraphSpec("control", "random", pc=p, lin=a, ang=b,
                                            keep=int(np.count_nonzero(keep_a & (A <= b)))))
+        base = [sp for sp in specs if sp.grid == "control"]
+        for i, seed in enumerate(extra_control_seeds, 1):
+            specs += [GraphSpec(f"control{i}", "random", pc=sp.pc, lin=sp.lin, ang=sp.ang, keep=sp.keep,
+                                control_seed=int(seed)) for sp in base]
     return specs
 
 
@@ -622,7 +643,8 @@ def build_spec_graph(db, group, spec: GraphSpec, control_seed: int = 0):
                                                                                       <= spec.torque))
     elif spec.mode == "random":
         under = np.flatnonzero(D <= spec.pc)
-        key = (int(control_seed), int(round(spec.pc * 1e9)), int(round(spec.lin * 1e6)), int(round(spec.ang * 1e6)))
+        cs = int(control_seed) if spec.control_seed < 0 else int(spec.control_seed)
+        key = (cs, int(round(spec.pc * 1e9)), int(round(spec.lin * 1e6)), int(round(spec.ang * 1e6)))
         rng = np.random.default_rng(key)  # seeded per row: the same control whatever else the sweep holds
         sel = np.sort(rng.choice(under, size=min(spec.keep, under.size), replace=False))
     else:
@@ -633,12 +655,18 @@ def build_spec_graph(db, group, spec: GraphSpec, control_seed: int = 0):
 def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, seeds: Sequence[int] = (0, 1, 2, 3, 4),
               policy: str = "uniform", progress: Callable[[int, int], None] | None = None,
               min_transition_s: float = 1.0, fine: FineGrids | None = None, control: bool = True,
-              skate: bool = True, control_seed: int = 0, candidates: str = "minima") -> SweepResult:
+              skate: bool = True, control_seed: int = 0, candidates: str = "minima", body=None,
+              momentum=None, eval_walks: int | None = None, extra_control_seeds: Sequence[int] | None = None
+              ) -> SweepResult:
     """Build every graph of `grid` (and of the fair comparison's `fine` grids and random control) from `db` (a
     GroupDatabase of `group`) and measure it; see the module docstring. Walks are `round(seconds · fps)` frames long,
     one per seed, as `mgcore.synthesis.walk.Walker(graph, seed, policy, min_transition_s)` plays them. `skate`: measure
     the walks' foot skate (mgcore.study.replay_quality). `candidates`: "minima" (Kovar's local minima, the database's)
-    or "threshold" (every pair below the grid's largest thresholds). `progress(done, total)` after each graph."""
+    or "threshold" (every pair below the grid's largest thresholds). `progress(done, total)` after each graph.
+    `body`, `momentum`: the group's (mgcore.physics.body), for the transition outcomes (built here when None).
+    With the fair comparison (`fine`), the study's power design runs too (mgcore.study.power): the random control
+    again with `extra_control_seeds` (default power.EXTRA_CONTROL_SEEDS) for the A/A arms, and every arm's front
+    graphs scored on `eval_walks` (default power.EVAL_WALKS; 0: none) common evaluation walks (`result.evaluation`)."""
     if policy not in POLICIES:
         raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
     if candidates not in CANDIDATE_RULES:
@@ -653,13 +681,20 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
     t_prep = time.perf_counter()
     if candidates == "threshold":
         db = threshold_database(db, grid, fine)
-    specs = sweep_specs(grid, db, fine, control)
+    from mgcore.study import power
+
+    if eval_walks is None:
+        eval_walks = power.EVAL_WALKS
+    if extra_control_seeds is None:
+        extra_control_seeds = power.EXTRA_CONTROL_SEEDS if eval_walks > 0 else ()
+    specs = sweep_specs(grid, db, fine, control, extra_control_seeds if control else ())
     n = len(specs)
     n_clips = int(np.asarray(group.clip_ranges).shape[0])
     t = empty_table(n)
     for c in ("grid", "mode", "pc", "lin", "ang", "grf", "torque"):
         t[c][:] = [getattr(s, c) for s in specs]
-    parts = {k: np.zeros((n, len(seeds), n_clips)) for k in ("d_sum", "n_trans", "skate_sum", "frames")}
+    parts = {k: np.zeros((n, len(seeds), n_clips)) for k in ("d_sum", "n_trans", "skate_sum", "frames",
+                                                                *OUTCOME_COLUMNS)}
     blend = np.zeros((n, len(seeds), 2))  # Σ skate and frames of the blended frames
     tables = {}
     if skate:
@@ -667,8 +702,8 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
 
         # A kind's blends are all made once: with the threshold rule's hundreds of thousands of candidates that is
         # too much, and those graphs get no foot skate (NaN).
-        tables = {kind: SkateTables(group, db.window, db.candidates[kind]) for kind in ("pointcloud", "momentum")
-                  if 0 < len(db.candidates[kind]) <= SKATE_MAX_CANDIDATES}
+        tables = {kind: SkateTables(group, db.window, db.candidates[kind], body=body, momentum=momentum)
+                  for kind in ("pointcloud", "momentum") if 0 < len(db.candidates[kind]) <= SKATE_MAX_CANDIDATES}
     t_prep = time.perf_counter() - t_prep
     t_graph = t_walk = 0.0
     for r, spec in enumerate(specs):  # one iteration per graph: each is a handful of array operations
@@ -683,6 +718,8 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
         if wp.skate_sum is not None:
             parts["skate_sum"][r], parts["frames"][r] = wp.skate_sum, wp.frames
             blend[r] = wp.blend
+            for name, v in (wp.outcome_sums or {}).items():
+                parts[name][r] = v
         _fill_row(t, r, s, wp, float(seconds))
         t["graph_s"][r] = t1 - t0
         t["walk_s"][r] = t2 - t1
@@ -690,13 +727,30 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
         t_walk += t2 - t1
         if progress is not None:
             progress(r + 1, n)
+    evaluation = None
+    if fine is not None and eval_walks > 0 and candidates == "minima":
+        metrics = [m for m in power.STUDY_METRICS if m in t and np.isfinite(t[m]).any()]
+        arms = sorted({str(m) for m in t["mode"]} | {f"random@{i}" for i in range(1, len(extra_control_seeds) + 1)
+                                                     if control})
+
+        def build(row):
+            return build_spec_graph(db, group, specs[row], control_seed)
+
+        def walk(graph, eval_seeds, _tables=tables):
+            kind = "momentum" if graph.mode == "momentum" else "pointcloud"
+            return walk_parts(graph, eval_seeds, n_walk, policy, min_transition_s=min_transition_s,
+                              skate=_tables.get(kind))
+
+        evaluation = power.evaluate_fronts(t, build, walk, arms, metrics, n_walks=eval_walks,
+                                           progress=None if progress is None else
+                                           lambda i, m: progress(n + i, n + m))
     if skate:
         with np.errstate(invalid="ignore", divide="ignore"):
             bl = blend.sum(axis=1)
             t["foot_skate_blend_m_s"][:] = np.where(bl[:, 1] > 0, bl[:, 0] / np.maximum(bl[:, 1], 1), np.nan)
     else:
-        parts.pop("skate_sum")
-        parts.pop("frames")
+        for k in ("skate_sum", "frames", *OUTCOME_COLUMNS):
+            parts.pop(k)
     info = {
         "group": int(group.id), "clips": [str(c) for c in group.clip_names], "frames": int(group.n_frames),
         "fps": float(group.fps), "window": int(db.window), "candidate_rule": candidates,
@@ -716,8 +770,13 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
                    "measured": sorted(tables)} if "pointcloud" in tables else None),
         "force_available": getattr(db.candidates["pointcloud"], "force", None) is not None,
     }
-    return SweepResult(table=t, info=info, timings={"prepare_s": t_prep, "graphs_s": t_graph, "walks_s": t_walk},
-                       parts=parts)
+    timings = {"prepare_s": t_prep, "graphs_s": t_graph, "walks_s": t_walk}
+    if evaluation is not None:
+        timings["power_s"] = evaluation.seconds
+        info["power"] = {"eval_walks": int(eval_walks), "eval_seeds": [evaluation.seeds[0], evaluation.seeds[-1]],
+                         "graphs": int(evaluation.rows.size), "extra_control_seeds": [int(v) for v in
+                                                                                   extra_control_seeds]}
+    return SweepResult(table=t, info=info, timings=timings, parts=parts, evaluation=evaluation)
 
 
 def threshold_database(db, grid: Grid, fine: FineGrids | None = None):
@@ -805,6 +864,10 @@ def _fill_row(t: dict, r: int, s: dict, wp: WalkParts, seconds: float) -> None:
     if fs is not None and s["nodes"]:
         t["foot_skate_m_s"][r] = float(fs.mean())
         t["foot_skate_std_m_s"][r] = float(fs.std(ddof=1)) if fs.shape[0] > 1 else 0.0
+    total = wp.n_trans.sum()
+    for name in OUTCOME_COLUMNS:  # the mean over every transition the walks took, as walk_mean_D
+        if wp.outcome_sums and name in wp.outcome_sums and total > 0:
+            t[name][r] = float(wp.outcome_sums[name].sum() / total)
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -3,15 +3,21 @@
 Rules
 -----
 - **Trends** ("grows", "falls"): Spearman's ρ between threshold and metric over the graphs of the report's curve, with
-  scipy's two-sided p. *holds*: significant (p < `ALPHA`) in the claimed direction and strong (|ρ| ≥ `STRONG_RHO`);
-  *partly holds*: significant in the claimed direction but weaker; *does not hold*: no significant trend, or a
-  significant one the other way (the sentence says which). A weak ρ such as +0.02 is "no significant trend".
+  scipy's two-sided p and, for walk distances, a bootstrap over the walks (seeds and clips resampled, ρ recomputed in
+  each resample): the p used is the larger of the two, so walk-to-walk variance counts. *holds*: significant
+  (p < `ALPHA`) in the claimed direction and strong (|ρ| ≥ `STRONG_RHO`); *partly holds*: significant in the claimed
+  direction but weaker; *does not hold*: significant the other way; *inconclusive*: no significant trend (a 3.7×
+  growth with p = 0.054 is not evidence against the claim).
 - **Percentages** ("cuts by up to 19 %"): the report's own statistic — best against best (lowest average distance of
   each mode), maximum against maximum (density) — over every graph whose walks took a transition (distances) or
   every graph of at least 3 nodes (densities: 2 nodes fix the density by the formula). Distances carry a 95 %
-  bootstrap interval over walk seeds and source clips with the best graph re-selected in every resample. *holds*:
-  the reduction is positive (its interval above 0) and within `TOLERANCE_PP` points of the report's; *partly
-  holds*: positive but farther off; *does not hold*: not a reduction (or its interval reaches 0).
+  bootstrap interval over walk seeds and source clips; each best graph is *selected on half of the walk seeds and
+  scored on the other half* (in the estimate and in every resample), so a mode with more graphs gains nothing from
+  its luckiest walks. *holds*: the reduction is positive (its interval above 0) and within `TOLERANCE_PP` points of
+  the report's; *partly holds*: positive but farther off; *does not hold*: significantly not a reduction (the
+  interval below 0, or no interval and no reduction); *inconclusive*: the interval contains 0. A hybrid graph that
+  is the point-cloud graph of the same pc (loose momentum caps keep every candidate) is left out of "best hybrid
+  against best point cloud", which would otherwise be *true by construction*.
 - **Degenerate slices**: a claim about the report's slice (lin 10, ang 1.5 by default) on a slice whose graphs are
   all empty, fewer than 3, or all the same graph is *not measurable*, with the reason; numbers from other slices are
   given beside it, never in its place.
@@ -76,7 +82,9 @@ REPORT_FIGURE8 = [
 ]
 
 HOLDS, PARTLY, FAILS, UNMEASURABLE = "holds", "partly holds", "does not hold", "not measurable"
-VERDICTS = (HOLDS, PARTLY, FAILS, UNMEASURABLE)
+INCONCLUSIVE = "inconclusive"  # the data cannot tell: never read as "does not hold"
+BY_CONSTRUCTION = "true by construction"
+VERDICTS = (HOLDS, PARTLY, FAILS, INCONCLUSIVE, BY_CONSTRUCTION, UNMEASURABLE)
 
 
 @dataclass
@@ -102,7 +110,7 @@ def trend_verdict(rho: float, expected: int, p: float = 0.0) -> str:
     if not (math.isfinite(rho) and math.isfinite(p)):
         return UNMEASURABLE
     if p >= ALPHA:
-        return FAILS
+        return INCONCLUSIVE
     if rho * expected >= STRONG_RHO:
         return HOLDS
     if rho * expected > 0:
@@ -110,20 +118,49 @@ def trend_verdict(rho: float, expected: int, p: float = 0.0) -> str:
     return FAILS
 
 
+def walk_trend_p(x: np.ndarray, reps: np.ndarray | None) -> tuple[float, float, float]:
+    """(lo, hi, p) of Spearman's ρ between x `[G]` and a metric's bootstrap replicates `reps [G, B]` (walks and clips
+    resampled): the 95 % interval of ρ over the resamples and the two-sided bootstrap p (twice the smaller share of
+    resamples on one side of 0). NaN without replicates."""
+    if reps is None or reps.size == 0:
+        return math.nan, math.nan, math.nan
+    x = np.asarray(x, float)
+    y = np.asarray(reps, float)
+    ok = np.isfinite(x) & np.all(np.isfinite(y), axis=1)
+    if ok.sum() < 3:
+        return math.nan, math.nan, math.nan
+    from scipy.stats import rankdata
+
+    rx = rankdata(x[ok])
+    ry = rankdata(y[ok], axis=0)  # [G, B]
+    rx = (rx - rx.mean()) / max(np.linalg.norm(rx - rx.mean()), 1e-12)
+    ry = ry - ry.mean(axis=0)
+    rho = (rx[:, None] * ry).sum(axis=0) / np.maximum(np.linalg.norm(ry, axis=0), 1e-12)
+    lo, hi = np.quantile(rho, [0.025, 0.975])
+    p = min(1.0, 2.0 * min(float(np.mean(rho <= 0)), float(np.mean(rho >= 0))))
+    return float(lo), float(hi), p
+
+
 def trend_words(rho: float, p: float, n: int, expected: int) -> str:
     """'ρ = +0.89, p = 0.001, n = 10' with what it means."""
     if not (math.isfinite(rho) and math.isfinite(p)):
         return f"ρ undefined (n = {n}: fewer than 3 graphs or a constant curve)"
-    what = ("no significant trend" if p >= ALPHA else
+    what = ("no significant trend: inconclusive" if p >= ALPHA else
             "significant, in the claimed direction" if rho * expected > 0 else "significant, the opposite way")
     return f"ρ = {rho_s(rho)}, {p_eq(p)}, n = {n}: {what}"
 
 
-def percent_verdict(measured_pct: float, reported_pct: float, lo_pct: float = math.nan) -> str:
-    """A reduction in percent against the report's; `lo_pct` the lower end of its interval (NaN: none)."""
+def percent_verdict(measured_pct: float, reported_pct: float, lo_pct: float = math.nan,
+                    hi_pct: float = math.nan) -> str:
+    """A reduction in percent against the report's; `lo_pct`, `hi_pct` its interval (NaN: none)."""
     if not math.isfinite(measured_pct):
         return UNMEASURABLE
-    if measured_pct <= 0 or (math.isfinite(lo_pct) and lo_pct <= 0):
+    has_ci = math.isfinite(lo_pct) and math.isfinite(hi_pct)
+    if has_ci and hi_pct < 0:
+        return FAILS
+    if has_ci and lo_pct <= 0:
+        return INCONCLUSIVE
+    if measured_pct <= 0:
         return FAILS
     if abs(measured_pct - reported_pct) <= TOLERANCE_PP:
         return HOLDS
@@ -226,9 +263,9 @@ def evaluate_claims(t: dict, boot: Boot | None = None) -> list[Claim]:
     have = {m: select(t, m).size > 0 for m in ("pointcloud", "momentum", "hybrid")}
     ok = usable(t)
     if have["pointcloud"]:
-        claims += [_claim_pc_distance(t), _claim_pc_density(t)]
+        claims += [_claim_pc_distance(t, boot), _claim_pc_density(t)]
     if have["momentum"]:
-        claims += [_claim_momentum_trend(t), _claim_momentum_density(t)]
+        claims += [_claim_momentum_trend(t, boot), _claim_momentum_density(t)]
     if have["momentum"] and have["pointcloud"]:
         claims.append(_claim_momentum_worse(t, ok, boot))
     if have["hybrid"] and have["momentum"]:
@@ -244,10 +281,17 @@ def evaluate_claims(t: dict, boot: Boot | None = None) -> list[Claim]:
     return claims
 
 
-def _claim_pc_distance(t: dict) -> Claim:
+def _walk_p(x, rows, boot, p: float) -> tuple[float, float, float, float]:
+    """(p used, bootstrap lo, hi, p) for a walk-distance trend: the larger of the rank test's p and the bootstrap's."""
+    lo, hi, pb = walk_trend_p(x, boot.walk_mean_D[rows] if boot is not None else None)
+    return (max(p, pb) if math.isfinite(pb) else p), lo, hi, pb
+
+
+def _claim_pc_distance(t: dict, boot: Boot | None = None) -> Claim:
     rows = select(t, "pointcloud")
     pc, walk, allm = t["pc"][rows], t["walk_mean_D"][rows], t["mean_D"][rows]
-    rho, p, n = spearman_test(pc, walk)
+    rho, p_rank, n = spearman_test(pc, walk)
+    p, blo, bhi, pb = _walk_p(pc, rows, boot, p_rank)
     rho_all, p_all, _ = spearman_test(pc, allm)
     lo, hi = report_range = REPORT["pc_distance_range"]
     fin = np.isfinite(walk)
@@ -258,10 +302,11 @@ def _claim_pc_distance(t: dict) -> Claim:
         "pc_distance_grows", "Point cloud alone: the average distance grows with the threshold "
         f"(report: {g3(lo)} → {g3(hi)} m over pc {g3(pc[0]) if pc.size else '—'}…{g3(pc[-1]) if pc.size else '—'}).",
         verdict,
-        f"walk average {g3(first)} → {g3(last)} m² ({trend_words(rho, p, n, +1)}; {drops} of "
+        f"walk average {g3(first)} → {g3(last)} m² ({trend_words(rho, p, n, +1)}; bootstrap over the walks: ρ "
+        f"95 % interval [{rho_s(blo)}, {rho_s(bhi)}], p {p_s(pb)}; {drops} of "
         f"{max(int(fin.sum()) - 1, 0)} steps go down); mean D over all transitions ρ = {rho_s(rho_all)} "
         f"({p_eq(p_all)}), {g3(allm[0] if allm.size else math.nan)} → {g3(allm[-1] if allm.size else math.nan)} m².",
-        {"rho_walk": rho, "p_walk": p, "rho_all": rho_all, "first": first, "last": last, "report": list(report_range)})
+        {"rho_walk": rho, "p_walk": p, "p_rank": p_rank, "rho_boot_lo": blo, "rho_boot_hi": bhi, "rho_all": rho_all, "first": first, "last": last, "report": list(report_range)})
 
 
 def _claim_pc_density(t: dict) -> Claim:
@@ -287,9 +332,10 @@ def _momentum_slice(t: dict) -> tuple[float, np.ndarray]:
     return a, select(t, "momentum", ang=a)
 
 
-def _claim_momentum_trend(t: dict) -> Claim:
+def _claim_momentum_trend(t: dict, boot: Boot | None = None) -> Claim:
     a, rows = _momentum_slice(t)
-    rho, p, n = spearman_test(t["lin"][rows], t["walk_mean_D"][rows])
+    rho, p_rank, n = spearman_test(t["lin"][rows], t["walk_mean_D"][rows])
+    p, blo, bhi, pb = _walk_p(t["lin"][rows], rows, boot, p_rank)
     w = t["walk_mean_D"][rows]
     fin = w[np.isfinite(w)]
     state = slice_state(t, rows)
@@ -301,7 +347,8 @@ def _claim_momentum_trend(t: dict) -> Claim:
         (f"{state}. " if state else "") +
         f"walk average {g3(fin[0] if fin.size else math.nan)} → {g3(fin[-1] if fin.size else math.nan)} m² over lin "
         f"{g3(t['lin'][rows][0] if rows.size else math.nan)}…{g3(t['lin'][rows][-1] if rows.size else math.nan)} "
-        f"({trend_words(rho, p, n, -1)}).", {"rho": rho, "p": p, "ang": a})
+        f"({trend_words(rho, p, n, -1)}; bootstrap over the walks: ρ 95 % interval [{rho_s(blo)}, {rho_s(bhi)}]).",
+        {"rho": rho, "p": p, "p_rank": p_rank, "ang": a})
 
 
 def _claim_momentum_density(t: dict) -> Claim:
@@ -341,21 +388,47 @@ def comparison_words(c) -> str:
             f"{c.median_change():+.1f} %")
 
 
-def _best_vs_best(t: dict, ok: np.ndarray, boot: Boot | None, mode_a: str, mode_b: str) -> dict:
+def _held_best(boot: Boot | None, rows: np.ndarray) -> tuple[int, float, np.ndarray | None]:
+    """(row, value, [B] values) of the best graph among `rows` selected on the even walk seeds and valued on the odd
+    ones (mgcore.study.stats.HeldOut), in the estimate and in every resample; (−1, NaN, None) without a split."""
+    held = boot.held.get("walk_mean_D") if boot is not None else None
+    if held is None or rows.size == 0:
+        return -1, math.nan, None
+    sel = np.where(np.isfinite(held.select[rows]), held.select[rows], np.inf)
+    if not np.isfinite(sel).any():
+        return -1, math.nan, None
+    j = int(np.argmin(sel))
+    sb = np.where(np.isfinite(held.select_b[rows]), held.select_b[rows], np.inf)
+    jb = np.argmin(sb, axis=0)
+    vb = np.take_along_axis(held.value_b[rows], jb[None], axis=0)[0].astype(float)
+    vb[~np.isfinite(np.min(sb, axis=0))] = np.nan
+    return int(rows[j]), float(held.value[rows[j]]), vb
+
+
+def _best_vs_best(t: dict, ok: np.ndarray, boot: Boot | None, mode_a: str, mode_b: str,
+                  rows_a: np.ndarray | None = None) -> dict:
     """The report's best case against best case: lowest walk distance of each mode (graphs whose walks took a
-    transition), the reduction of a against b in percent and its bootstrap interval (best re-selected)."""
-    ra_all, rb_all = select(t, mode_a), select(t, mode_b)
-    ra, best_a = best_row(t, ra_all[ok[ra_all]])
-    rb, best_b = best_row(t, rb_all[ok[rb_all]])
+    transition; `rows_a` replaces mode a's graphs), the reduction of a against b in percent and its bootstrap
+    interval. With a held-out split (`boot`), each best is selected on half of the walk seeds and valued on the
+    other half; else on the table's values."""
+    ra_all = select(t, mode_a) if rows_a is None else rows_a
+    rb_all = select(t, mode_b)
+    ra_ok, rb_ok = ra_all[ok[ra_all]], rb_all[ok[rb_all]]
+    ra, best_a, ba = _held_best(boot, ra_ok)
+    rb, best_b, bb = _held_best(boot, rb_ok)
+    held = ba is not None and bb is not None
+    if not held:
+        ra, best_a = best_row(t, ra_ok)
+        rb, best_b = best_row(t, rb_ok)
+        ba, bb = _boot_best(boot, ra_ok), _boot_best(boot, rb_ok)
     red = reduction_pct(best_a, best_b)
     lo = hi = math.nan
-    ba, bb = _boot_best(boot, ra_all[ok[ra_all]]), _boot_best(boot, rb_all[ok[rb_all]])
     if ba is not None and bb is not None:
         with np.errstate(all="ignore"):
             lo, hi = (float(v) for v in percentile_ci(100.0 * (1.0 - ba / bb)))
     return {"row_a": ra, "best_a": best_a, "row_b": rb, "best_b": best_b, "reduction_pct": red, "lo_pct": lo,
             "hi_pct": hi, "ratio_lo": (1 - hi / 100) if math.isfinite(hi) else math.nan,
-            "ratio_hi": (1 - lo / 100) if math.isfinite(lo) else math.nan}
+            "ratio_hi": (1 - lo / 100) if math.isfinite(lo) else math.nan, "held_out": held}
 
 
 def _tiny(t: dict, r: int) -> str:
@@ -377,6 +450,8 @@ def _claim_momentum_worse(t: dict, ok: np.ndarray, boot: Boot | None) -> Claim:
         verdict = HOLDS
     elif ratio > 1.0 and not (math.isfinite(r_lo) and r_lo <= 1.0):
         verdict = PARTLY
+    elif math.isfinite(r_lo) and r_lo <= 1.0 <= bb["ratio_hi"]:
+        verdict = INCONCLUSIVE
     else:
         verdict = FAILS
     return Claim(
@@ -413,7 +488,7 @@ def _claim_hybrid_vs_momentum(t: dict, ok: np.ndarray, boot: Boot | None) -> Cla
     return Claim(
         "hybrid_vs_momentum_distance", f"Hybrid cuts the average distance against pure momentum by up to {rep:g} % "
         "(best case against best case).",
-        percent_verdict(red, rep, bb["lo_pct"]),
+        percent_verdict(red, rep, bb["lo_pct"], bb["hi_pct"]),
         f"best hybrid {g3(bb['best_a'])} m² ({_where(t, bb['row_a'])}) vs best momentum {g3(bb['best_b'])} m² "
         f"({_where(t, bb['row_b'])}): {lower(red)}{pct_ci(bb['lo_pct'], bb['hi_pct'])}{_tiny(t, bb['row_a'])}; at "
         f"equal lin and ang the reduction is {pct(_median(per))} in the median.",
@@ -422,25 +497,45 @@ def _claim_hybrid_vs_momentum(t: dict, ok: np.ndarray, boot: Boot | None) -> Cla
         fair=_fair_words(t, boot, "hybrid", "momentum"))
 
 
+def same_as_pointcloud(t: dict, rows: np.ndarray) -> np.ndarray:
+    """[len(rows)] bool: the hybrid graph is the point-cloud graph of the same pc (same nodes, edges, transitions:
+    its momentum caps kept every candidate)."""
+    match = matched_pc(t, rows)
+    m = np.maximum(match, 0)
+    return (match >= 0) & np.all([t[c][rows] == t[c][m] for c in ("nodes", "edges", "transitions")], axis=0)
+
+
 def _claim_hybrid_vs_pc(t: dict, ok: np.ndarray, boot: Boot | None) -> Claim:
-    bb = _best_vs_best(t, ok, boot, "hybrid", "pointcloud")
+    hyb = select(t, "hybrid")
+    same = same_as_pointcloud(t, hyb)
+    full = _best_vs_best(t, ok, boot, "hybrid", "pointcloud")
+    bb = _best_vs_best(t, ok, boot, "hybrid", "pointcloud", rows_a=hyb[~same])
     rep = REPORT["hybrid_vs_pc_distance_pct"]
     red = bb["reduction_pct"]
-    hyb = select(t, "hybrid")
     match = matched_pc(t, hyb)
     both, per = _matched_reductions(t, ok, hyb, match)
     cov = matched_ratios(t, hyb, match, ok, "coverage")
+    verdict = percent_verdict(red, rep, bb["lo_pct"], bb["hi_pct"])
+    construction = ""
+    if same.any():
+        construction = (f" {int(same.sum())} of the {hyb.size} hybrid graphs are the point-cloud graph of their pc "
+                        "(loose momentum caps), so over the whole grid best hybrid ≤ best point cloud holds by "
+                        f"construction ({lower(full['reduction_pct'])} with them); they are left out here.")
+        if not (~same).any():
+            verdict = BY_CONSTRUCTION
     return Claim(
         "hybrid_vs_pc_distance", f"Hybrid cuts the average distance against point cloud by up to {rep:g} % (best case "
         "against best case).",
-        percent_verdict(red, rep, bb["lo_pct"]),
+        verdict,
         f"best hybrid {g3(bb['best_a'])} m² ({_where(t, bb['row_a'])}) vs best point cloud {g3(bb['best_b'])} m² "
-        f"({_where(t, bb['row_b'])}): {lower(red)}{pct_ci(bb['lo_pct'], bb['hi_pct'])}{_tiny(t, bb['row_a'])}; at "
+        f"({_where(t, bb['row_b'])}), each selected on half of the walk seeds and valued on the other half: "
+        f"{lower(red)}{pct_ci(bb['lo_pct'], bb['hi_pct'])}{_tiny(t, bb['row_a'])}.{construction} At "
         f"equal pc over {int(both.sum())} pairs the median reduction is {pct(_median(per))}"
         f" while the hybrid graphs keep {pct(100 * _median(cov))} of the coverage "
         "(median): a "
         "stronger filter, which lowers the distance whatever it filters on (see the fair comparison).",
         {"reduction_pct": red, "lo_pct": bb["lo_pct"], "hi_pct": bb["hi_pct"],
+         "with_pointcloud_graphs_pct": full["reduction_pct"], "same_as_pointcloud": int(same.sum()),
          "matched_median_pct": _median(per),
          "matched_coverage_ratio": _median(cov), "report_pct": rep},
         fair=_fair_words(t, boot, "hybrid", "pointcloud"))

@@ -207,13 +207,17 @@ class Analysis:
     claims: list[Claim]
     fair: list[FrontComparison]
     fair_tps: list[FrontComparison]
+    power: object = None  # mgcore.study.power.Study: the verdicts with power and the calibration
 
 
 def analyse(result: SweepResult, resamples: int = BOOTSTRAP_RESAMPLES) -> Analysis:
+    from mgcore.study.power import study
+
     boot = bootstrap(result, resamples)
     t = result.table
+    st = study(result.evaluation) if result.evaluation is not None else None
     return Analysis(result, boot, evaluate_claims(t, boot), fair_comparisons(t, boot, "coverage"),
-                    fair_comparisons(t, boot, "transitions_per_s"))
+                    fair_comparisons(t, boot, "transitions_per_s"), st)
 
 
 def header_markdown(result: SweepResult, title: str) -> str:
@@ -256,8 +260,8 @@ def header_markdown(result: SweepResult, title: str) -> str:
                          f"{g3(sk.get('source_foot_skate_m_s'))} m/s (floor per clip, {g3(min(sk['floor_m']))}…"
                          f"{g3(max(sk['floor_m']))} m; toes in contact in "
                          f"{'—' if cf is None else f'{100 * cf:.0f}'} % of toe-frames). A walk is measured as "
-                         "`mg walk --json` measures it (mgcore.physics.quality: the walk is one clip with its own "
-                         "floor), on the raw blends (no footskate cleanup).")
+                         "`mg walk --json` measures it (mgcore.physics.quality): every frame on the floor of the "
+                         "source clip it came from, blends interpolated, on the raw blends (no footskate cleanup).")
         lines.append("")
     if tm:
         lines.append("Time: " + ", ".join(f"{k.removesuffix('_s')} {v:.2f} s" for k, v in tm.items()) + ".")
@@ -411,9 +415,14 @@ def summary_markdown(result: SweepResult, title: str = "Sweep summary", figures:
                      report_note: bool = True, analysis: Analysis | None = None) -> str:
     an = analysis or analyse(result)
     t = result.table
+    from mgcore.study.answer import power_markdown
+
     parts = [header_markdown(result, title)]
+    if an.power is not None:
+        parts.append(power_markdown(an.power))
     if an.fair:
-        parts.append(fair_markdown(an))
+        parts.append(fair_markdown(an).replace("## The fair comparison: fronts at equal coverage",
+                                               "## Fronts with bootstrap intervals (selection and clip variance)", 1))
     parts += ["## The report's claims", "", "Verdicts on the report's own statistics (rules in "
               "mgcore/study/verdicts.py: a trend needs p < 0.05; intervals are 95 % bootstrap intervals).", "",
               claims_markdown(an.claims), ""]
@@ -470,11 +479,21 @@ def write_outputs(result: SweepResult, outdir: str | Path, *, charts: bool = Tru
         rel = {k: p.name for k, p in figures.items()}
         atomic_write(tmp / names["summary"], lambda f: f.write(summary_markdown(result, title, rel, analysis=an)))
         payload = {"info": result.info, "timings": result.timings, "claims": [c.__dict__ for c in an.claims],
-                   "fair": [_comparison_json(c) for c in an.fair + an.fair_tps]}
+                   "fair": [_comparison_json(c) for c in an.fair + an.fair_tps],
+                   "power": _power_json(an.power)}
         atomic_write_json(tmp / names["info"], payload, indent=2)
     files = {k: outdir / v for k, v in names.items()}
     files.update({f"chart_{k}": outdir / p.name for k, p in figures.items()})
     return files
+
+
+def _power_json(st) -> dict | None:
+    if st is None:
+        return None
+    cal = st.calibration
+    return {"comparisons": [c.to_dict() for c in st.comparisons], "robust": [c.to_dict() for c in st.robust],
+            "calibration": {"aa": cal.aa, "injected": cal.injected, "aa_random": cal.aa_random, "mde": cal.mde,
+                            "mde_robust": cal.mde_robust, "realization_sd": cal.realization_sd}}
 
 
 def _comparison_json(c: FrontComparison) -> dict:
@@ -538,7 +557,9 @@ def experiment_markdown(analyses: dict[str, Analysis], figures: dict[str, dict[s
     infos = [r.info for r in results.values()]
     walk = infos[0].get("walk", {}) if infos else {}
     names = list(results)
-    lines = ["# Does a momentum-aware metric make better motion? The report's experiment, measured (`mg sweep`)", "",
+    lines = ["# The report's experiment in detail (`mg sweep`)", "",
+             "The answer with power and its calibration open [experiment.md](experiment.md); this page keeps the "
+             "report-by-report claims, the fronts with bootstrap intervals and the per-grid detail.", "",
              f"Regenerate this page, its charts and every number in it from the project root: `{REGENERATE}`. "
              "Everything below is generated from the sweeps; per-graph numbers are in each sweep's results.csv and "
              "fronts.csv (`mg sweep DIR --out OUTDIR` writes the same summary, tables and charts for any folder).", ""]
@@ -562,7 +583,7 @@ def experiment_markdown(analyses: dict[str, Analysis], figures: dict[str, dict[s
               "quantiles of each metric's own candidates, with a **random filter of equal strength** as the control "
               "(the same number of candidates as each hybrid graph, chosen at random).",
               "- **The motion**: foot skate (MANN, METHOD.md §7: toe speed weighted by 2 − 2^{h/H} below H = 2.5 cm "
-              "above the floor, the walk's own 5th percentile of toe heights, as `mg walk --json` measures a walk) "
+              "above the floor of the source clip each frame came from, as `mg walk --json` measures a walk) "
               "of every walk of every graph, on the raw blends, exact without synthesizing a pose "
               "(mgcore/study/replay_quality.py; equal to mgcore.physics.quality.measure_walk on the synthesized walk "
               "within 1 %).",
@@ -710,8 +731,8 @@ def _depends_on(analyses: dict[str, Analysis], variants: dict[str, Analysis] | N
     contact = {n: (an.result.info.get("skate") or {}).get("source_contact_fraction") for n, an in analyses.items()}
     contact = {n: c for n, c in contact.items() if c is not None}
     if contact:
-        out.append("- Foot skate counts only toe-frames within 2.5 cm of the floor (one floor per clip or walk, "
-                   "METHOD.md §7); the share of source toe-frames in contact is " + ", ".join(
+        out.append("- Foot skate counts only toe-frames within 2.5 cm of the floor (each source clip's own floor, "
+                   "carried into the walks, METHOD.md §7); the share of source toe-frames in contact is " + ", ".join(
                        f"{n} {100 * c:.0f} %" for n, c in contact.items()) + ", so where it is low the skate "
                    "numbers rest on few frames and the floor's definition (mgcore.physics.quality's `floor_window_s` "
                    "offers a local one) matters more than the metric.")
@@ -851,6 +872,96 @@ def report_density_note(results: dict[str, SweepResult]) -> str:
     return "\n".join(lines)
 
 
+DETAILS = "experiment-details.md"
+
+
+def cleanup_numbers(path: Path, seeds=range(5), seconds: float = 60.0) -> dict:
+    """Foot skate (m/s, fixed floor) of the source clips raw and cleaned, and of `seeds` walks of the default graph
+    raw and cleaned (means over the walks)."""
+    from mgcore.motion.dataset import load_motions
+    from mgcore.physics import footskate, quality
+    from mgcore.physics.body import build_body, compute_momentum
+    from mgcore.study.sweep import group_database
+    from mgcore.synthesis.graph import build_graph
+    from mgcore.synthesis.walk import Walker
+
+    g = load_motions(path, fps=30).select_group(None)
+    body = build_body(g.skeleton)
+    mom = compute_momentum(g, body)
+    graph = build_graph(group_database(g, body, mom, use_cache=False), g)
+    ref = quality.source_reference(g, body, momentum=mom)
+    floors = np.asarray(ref.clip_floor_m)
+    fq = quality.frame_quality(footskate.clean_clips(g), g.skeleton, g.dt_s, g.clip_ranges, floor_m=floors)
+    raw, clean = [], []
+    for seed in seeds:
+        w = Walker(graph, seed=seed)
+        frames = w.take_seconds(seconds)
+        starts = [t.frame for t in w.transitions]
+        cl = footskate.clean_frames(frames, g, window=graph.window)
+        for out, f in ((raw, frames), (clean, cl)):
+            out.append(quality.measure_walk(f, g, body, graph.window, reference=ref, transition_frames=starts,
+                                            momentum=False)["foot_skate_m_s"])
+    return {"source": ref.foot_skate_m_s, "source_clean": float(fq.skate_m_s.mean()), "raw": float(np.mean(raw)),
+            "clean": float(np.mean(clean))}
+
+
+def _cleanup_numbers(data: Path, names: list[str]) -> dict:
+    out = {}
+    for n in names:
+        if n == "builtin":
+            from mgcore.base.resources import default_data_dir
+
+            path = default_data_dir()
+        else:
+            path = data / n
+        try:
+            out[n] = cleanup_numbers(path)
+        except ValueError:  # a skeleton without legs to clean
+            continue
+    return out
+
+
+def answer_page(analyses: dict[str, Analysis], figure: str | None, cleanup: dict | None = None,
+                minutes: float | None = None) -> str:
+    """docs/experiment.md: the answer per data set first (three-way verdicts with their MDE), the calibration, the
+    figure; the report-by-report claims and per-grid detail live in DETAILS."""
+    from mgcore.study.answer import METHOD_LINES, answer_lines, calibration_lines, headline
+
+    studies = {n: an.power for n, an in analyses.items()}
+    took = f" ({minutes:.0f} min on this machine's 2 shared cores)" if minutes else ""
+    lines = ["# Does a momentum-aware metric make better motion?", "",
+             f"Regenerate this page, [{DETAILS}]({DETAILS}) and the figures from the project root{took}: "
+             f"`{REGENERATE}`.", "",
+             "## The answer, per data set", ""]
+    lines += [headline(n, st) for n, st in studies.items()]
+    lines += ["", "The three-way verdicts, fronts at equal coverage (cells: verdict at the coverage levels compared, "
+              "median change of the first against the second — negative is lower, better — and the median minimum "
+              "detectable effect):", "", *answer_lines(studies), ""]
+    if figure:
+        lines += [f"![hybrid against point cloud and against the random control, per coverage level]({figure})", "",
+                  "Change of the mean transition distance per coverage level, 95 % intervals on the walks (orange) "
+                  "and robust to the graph realization (blue); grey: the ±10 % equivalence band; dotted red: the "
+                  "report's claimed −19…−20 %.", ""]
+    lines += ["## The study's calibration", "", *calibration_lines(studies), "", *METHOD_LINES, ""]
+    if cleanup:
+        lines += ["## Foot skate on a fixed floor", "",
+                  "Every number scores each frame against the floor of the source clip it came from (METHOD.md §7), "
+                  "for raw walks, cleaned walks and the source clips alike; the sweep's walks are raw (a cleanup would "
+                  "hide what the metrics chose). Source clips and footskate cleanup on this floor (5 walks of 60 s per "
+                  "data set, default graph; `python bench/cleanup_floor.py`):", "",
+                  "| data set | source clips | source clips cleaned | walks raw | walks cleaned |",
+                  "|---|---|---|---|---|"]
+        for n, c in cleanup.items():
+            lines.append(f"| {n} | {c['source']:.4f} m/s | {c['source_clean']:.4f} m/s | {c['raw']:.4f} m/s | "
+                         f"{c['clean']:.4f} m/s |")
+        lines.append("")
+    lines += ["## More", "", f"- [{DETAILS}]({DETAILS}): the report's claims judged on its own statistics, the fronts "
+              "with bootstrap intervals over walk seeds and source clips, the graph model, the density analysis and "
+              "every data set's charts.", "- Per sweep: `mg sweep DIR --out OUTDIR` writes the same verdicts, "
+              "calibration and charts (summary.md, info.json) for any folder.", ""]
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the default sweep (report's grids, fair comparison, foot skate) on each data set and (re)write
     docs/experiment.md and docs/figures/<set>_*.png; also the threshold candidate rule at Figure 8's thresholds
@@ -865,8 +976,8 @@ def main(argv: list[str] | None = None) -> int:
                    "rule at Figure 8's thresholds, for the graph model (default %(default)s; '' for none)")
     p.add_argument("--variant-sets", default="cmu-walks", help="data sets also swept with the report's endpoints "
                    "pairing and with no minimum time between transitions (default %(default)s; '' for none)")
-    p.add_argument("--landed", default="", help="a sentence on which parts of the session had landed")
     args = p.parse_args(argv)
+    t_start = time.perf_counter()
     data, docs = Path(args.data), Path(args.docs)
     analyses, figures, models = {}, {}, {}
     thr = {s.strip() for s in args.threshold_sets.split(",") if s.strip()}
@@ -900,9 +1011,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sweeping {path}: endpoints pairing, no minimum time between transitions …", file=sys.stderr)
         variants[f"{name}, endpoints pairing"] = analyse(run_dataset(path, momentum_pairing="endpoints"))
         variants[f"{name}, no minimum time"] = analyse(run_dataset(path, min_transition_s=0.0))
-    text = experiment_markdown(analyses, figures, models, args.landed, variants)
-    atomic_write(docs / "experiment.md", lambda f: f.write(text))
-    print(f"wrote {docs / 'experiment.md'}", file=sys.stderr)
+    text = experiment_markdown(analyses, figures, models, "", variants)
+    atomic_write(docs / DETAILS, lambda f: f.write(text))
+    from mgcore.study.charts import write_answer_chart
+
+    fig = write_answer_chart({n: an.power for n, an in analyses.items()}, docs / "figures" / "answer.png")
+    cleanup = _cleanup_numbers(data, list(analyses))
+    page = answer_page(analyses, "figures/answer.png" if fig else None, cleanup,
+                       (time.perf_counter() - t_start) / 60.0)
+    atomic_write(docs / "experiment.md", lambda f: f.write(page))
+    print(f"wrote {docs / 'experiment.md'} and {docs / DETAILS}", file=sys.stderr)
     return 0
 
 

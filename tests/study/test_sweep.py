@@ -43,6 +43,7 @@ from mgcore.study.sweep import (
     walk_distances,
     write_csv,
 )
+from mgcore.study.verdicts import INCONCLUSIVE
 from mgcore.synthesis.walk import Walker
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -284,7 +285,7 @@ def test_distance_trend_verdict_needs_significance():
     wobbly = [0.005, 0.001, 0.006, 0.002, 0.007, 0.003, 0.008, 0.004, 0.009, 0.0045]
     rho, p, n = spearman_test(range(10), wobbly)
     assert 0.3 < rho < 0.6 and p > 0.05 and n == 10
-    assert verdicts(crafted(wobbly))["pc_distance_grows"] == FAILS
+    assert verdicts(crafted(wobbly))["pc_distance_grows"] == INCONCLUSIVE  # not evidence against the claim
     # significant but moderate (0.65 < ρ < 0.8): partly holds
     moderate = [0.002, 0.001, 0.004, 0.003, 0.006, 0.002, 0.005, 0.008, 0.007, 0.004]
     rho, p, _ = spearman_test(range(10), moderate)
@@ -293,7 +294,7 @@ def test_distance_trend_verdict_needs_significance():
 
 
 def test_trend_verdict_rules():
-    assert trend_verdict(0.02, +1, 0.95) == FAILS  # the review's ρ = +0.02 is no trend
+    assert trend_verdict(0.02, +1, 0.95) == INCONCLUSIVE  # the review's ρ = +0.02 is no trend: not a "no"
     assert trend_verdict(0.9, +1, 0.001) == HOLDS
     assert trend_verdict(0.7, +1, 0.03) == PARTLY
     assert trend_verdict(-0.9, +1, 0.001) == FAILS
