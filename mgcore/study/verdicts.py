@@ -306,7 +306,8 @@ def _claim_pc_distance(t: dict, boot: Boot | None = None) -> Claim:
         f"95 % interval [{rho_s(blo)}, {rho_s(bhi)}], p {p_s(pb)}; {drops} of "
         f"{max(int(fin.sum()) - 1, 0)} steps go down); mean D over all transitions ρ = {rho_s(rho_all)} "
         f"({p_eq(p_all)}), {g3(allm[0] if allm.size else math.nan)} → {g3(allm[-1] if allm.size else math.nan)} m².",
-        {"rho_walk": rho, "p_walk": p, "p_rank": p_rank, "rho_boot_lo": blo, "rho_boot_hi": bhi, "rho_all": rho_all, "first": first, "last": last, "report": list(report_range)})
+        {"rho_walk": rho, "p_walk": p, "p_rank": p_rank, "rho_boot_lo": blo, "rho_boot_hi": bhi,
+         "rho_all": rho_all, "first": first, "last": last, "report": list(report_range)})
 
 
 def _claim_pc_density(t: dict) -> Claim:
