@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 from mgcore.study.paired import DELTA
+from mgcore.study.paired import INCONCLUSIVE as INCONCLUSIVE_KIND
 from mgcore.study.power import INJECTED, PAIRS, STUDY_METRICS, Study
 
 ANSWER_PAIRS = (("hybrid", "pointcloud"), ("hybrid", "random"), ("momentum", "pointcloud"), ("force", "pointcloud"),
@@ -48,6 +49,32 @@ def answer_lines(studies: dict[str, Study | None], metrics=tuple(STUDY_METRICS),
             if all(c.startswith("— |") for c in cells):
                 continue
             lines.append(f"| {a} vs {b} | {STUDY_METRICS[m]} | " + " | ".join(cells) + " |")
+    return lines
+
+
+SHORT = {"walk_mean_D": "mean D", "foot_skate_m_s": "foot skate", "com_dv_ratio": "COM Δv jump",
+         "ang_jump_ratio": "ΔL jump", "speed_mismatch_m_s": "speed mismatch"}
+
+
+def short(st: Study | None, a: str, b: str, metric: str, robust: bool) -> str:
+    """'lower −29 %', 'inconclusive (MDE 36 %)', 'mixed 12↓2↑', '—'."""
+    c = st.get(a, b, metric, robust=robust) if st is not None else None
+    if c is None or c.summary.n == 0:
+        return "—"
+    s = c.summary
+    if s.kind == INCONCLUSIVE_KIND:
+        return f"inconclusive (MDE {_pct(s.median_mde)})"
+    if s.kind == "mixed":
+        return f"mixed {s.counts['lower']}↓{s.counts['higher']}↑"
+    return f"**{s.kind}** {100 * s.median_effect:+.0f} %"
+
+
+def compact_lines(studies: dict[str, Study | None], a: str, b: str, metrics=tuple(STUDY_METRICS)) -> list[str]:
+    """One row per data set, one column per outcome: 'these graphs · robust' verdicts of a against b."""
+    lines = ["| data set | " + " | ".join(SHORT[m] for m in metrics) + " |", "|---|" + "---|" * len(metrics)]
+    for n, st in studies.items():
+        cells = [f"{short(st, a, b, m, False)} · {short(st, a, b, m, True)}" for m in metrics]
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
     return lines
 
 

@@ -51,7 +51,7 @@ EXTRA_CONTROL_SEEDS = (1, 2)  # the random control again, for the A/A arms
 INJECTED = 0.8  # the known effect: one arm's values × 0.8
 LEVELS = tuple(round(0.05 * i, 2) for i in range(1, 20))  # coverage 0.05 … 0.95
 STUDY_METRICS = {"walk_mean_D": "mean walk transition D", "foot_skate_m_s": "foot skate",
-                 "com_dv_ratio": "COM |Δv| jump / source p99", "ang_jump_ratio": "|ΔL| jump / source p99",
+                 "com_dv_ratio": "COM velocity jump / source p99", "ang_jump_ratio": "ΔL jump / source p99",
                  "speed_mismatch_m_s": "speed mismatch across transitions"}
 PAIRS = (("hybrid", "pointcloud"), ("momentum", "pointcloud"), ("force", "pointcloud"), ("hybrid", "random"),
          ("force", "random"), ("random", "pointcloud"))

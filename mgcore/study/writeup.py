@@ -925,7 +925,7 @@ def answer_page(analyses: dict[str, Analysis], figure: str | None, cleanup: dict
                 minutes: float | None = None) -> str:
     """docs/experiment.md: the answer per data set first (three-way verdicts with their MDE), the calibration, the
     figure; the report-by-report claims and per-grid detail live in DETAILS."""
-    from mgcore.study.answer import METHOD_LINES, answer_lines, calibration_lines, headline
+    from mgcore.study.answer import METHOD_LINES, answer_lines, calibration_lines, compact_lines, headline
 
     studies = {n: an.power for n, an in analyses.items()}
     took = f" ({minutes:.0f} min on this machine's 2 shared cores)" if minutes else ""
@@ -934,15 +934,20 @@ def answer_page(analyses: dict[str, Analysis], figure: str | None, cleanup: dict
              f"`{REGENERATE}`.", "",
              "## The answer, per data set", ""]
     lines += [headline(n, st) for n, st in studies.items()]
-    lines += ["", "The three-way verdicts, fronts at equal coverage (cells: verdict at the coverage levels compared, "
-              "median change of the first against the second — negative is lower, better — and the median minimum "
-              "detectable effect):", "", *answer_lines(studies), ""]
+    lines += ["", "Hybrid (point cloud + momentum caps) against point cloud, fronts at equal coverage, per outcome "
+              "(cell: on these graphs · robust to the graph realization; a verdict holds at more than half the "
+              "coverage levels, after Holm; −: lower, better):", "", *compact_lines(studies, "hybrid", "pointcloud"),
+              "", "Hybrid against the random control (a random filter keeping as many point-cloud candidates):", "",
+              *compact_lines(studies, "hybrid", "random"), ""]
     if figure:
         lines += [f"![hybrid against point cloud and against the random control, per coverage level]({figure})", "",
                   "Change of the mean transition distance per coverage level, 95 % intervals on the walks (orange) "
                   "and robust to the graph realization (blue); grey: the ±10 % equivalence band; dotted red: the "
                   "report's claimed −19…−20 %.", ""]
     lines += ["## The study's calibration", "", *calibration_lines(studies), "", *METHOD_LINES, ""]
+    lines += ["## Every comparison", "", "Cells: verdict at the coverage levels compared, median change of the first "
+              "against the second (negative: lower, better) and the median minimum detectable effect.", "",
+              *answer_lines(studies), ""]
     if cleanup:
         lines += ["## Foot skate on a fixed floor", "",
                   "Every number scores each frame against the floor of the source clip it came from (METHOD.md §7), "
