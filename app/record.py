@@ -307,9 +307,7 @@ def record(opts: RecordOptions, log=print) -> dict:
         raise RecordError(f"--mode must be one of {', '.join(MODES)}")
     ctx = create_egl_context()   # before loading: a missing EGL fails fast
     try:
-        data = load_data(opts.folder, fps=opts.data_fps, scale=opts.scale, group_id=opts.group,
-                         body_table=opts.body, mass_kg=opts.mass, window=opts.window, weights=opts.weights,
-                         use_cache=opts.use_cache, cache_dir=opts.cache_dir, load_options=opts.load_options())
+        data = load_data(opts.folder, opts.pipeline_options(opts.data_fps), group_id=opts.group)
     except LoadFailure as exc:
         raise RecordError(str(exc)) from None
     from mgcore.synthesis.graph import DEFAULT_ANG, DEFAULT_LIN, DEFAULT_PC

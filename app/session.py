@@ -2,7 +2,7 @@
 
 The session owns the mgcore objects (graph, walker) and reacts once per frame to the requests in AppState
 (thresholds, restart, steps). It never computes motion: poses come from `Walker.next_frame()`, graphs from
-`mgcore.synthesis.graph.build_graph`, and the average transition distance is the mean D of the walker's transition log.
+the session's mgcore.pipeline, and the average transition distance is the mean D of the walker's transition log.
 """
 
 from __future__ import annotations
@@ -36,8 +36,8 @@ class GraphBuilder:
     stale builds.
     """
 
-    def __init__(self, db, group, threaded: bool):
-        self.db, self.group, self.threaded = db, group, threaded
+    def __init__(self, data, threaded: bool):
+        self.data, self.threaded = data, threaded
         self._lock = threading.Condition()
         self._request = None       # (version, params)
         self._result = None        # (version, graph or None, error message)
@@ -48,11 +48,8 @@ class GraphBuilder:
             self._thread.start()
 
     def _build(self, params):
-        from mgcore.synthesis.graph import build_graph
-
-        mode, pc, lin, ang = params
         try:
-            return build_graph(self.db, self.group, mode, pc, lin, ang), ""
+            return self.data.graph(*params), ""
         except ValueError as exc:
             return None, str(exc)
 
@@ -150,7 +147,7 @@ class WalkSession:
         self.smooth = smooth   # interpolate between motion frames when rendering faster than the motion's fps
         self.group = data.group
         self.threaded = threaded
-        self.builder = GraphBuilder(data.db, data.group, threaded=threaded)
+        self.builder = GraphBuilder(data, threaded=threaded)
         self.graph = None
         self.walker = None
         self._fill_data_state()
@@ -181,11 +178,9 @@ class WalkSession:
 
     def _build_now(self) -> None:
         """The first graph is built synchronously: the walk needs it."""
-        from mgcore.synthesis.graph import build_graph
-
         s = self.state
         try:
-            self.graph = build_graph(self.data.db, self.group, *s.graph_params())
+            self.graph = self.data.graph(*s.graph_params())
         except ValueError as exc:
             s.error_message = str(exc)
             from mgcore.synthesis.graph import empty_graph

@@ -62,10 +62,8 @@ class _Loader(threading.Thread):
 
         o = self.opts
         try:
-            self.data = load_data(o.folder, fps=o.fps, scale=o.scale, group_id=self.group_id, body_table=o.body,
-                                  mass_kg=o.mass, window=o.window, weights=o.weights, use_cache=o.use_cache,
-                                  cache_dir=o.cache_dir, progress=self._progress, build_in_child=True,
-                                  load_options=o.load_options())
+            self.data = load_data(o.folder, o.pipeline_options(o.fps), group_id=self.group_id,
+                                  progress=self._progress, build_in_child=True)
         except LoadFailure as exc:
             self.error = str(exc)
         except Exception as exc:  # noqa: BLE001 - shown in the window instead of killing it

@@ -42,7 +42,7 @@ def main() -> int:
     ap.add_argument("folder", nargs="?", default=None)
     ap.add_argument("--seconds", type=float, default=60.0)
     a = ap.parse_args()
-    group, graph = build(build_parser().parse_args(["walk"] + ([a.folder] if a.folder else [])))
+    _, group, graph = build(build_parser().parse_args(["walk"] + ([a.folder] if a.folder else [])))
     body = build_body(group.skeleton)
     walker = Walker(graph, seed=0)
     frames = walker.take_seconds(a.seconds)

@@ -44,9 +44,10 @@ def main() -> int:
     from app.renderer import SceneRenderer
     from app.session import WalkSession
     from app.state import AppState
+    from mgcore.pipeline import Options
 
     ctx = moderngl.create_standalone_context(backend="egl")
-    data = load_data(Path(args.dir), use_cache=False)
+    data = load_data(Path(args.dir), Options(use_cache=False))
     imgui.create_context()
     implot.create_context()
     io = imgui.get_io()

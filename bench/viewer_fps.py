@@ -101,10 +101,11 @@ def walker_cost(data_dir: str, n: int = 3000, steer: bool = False) -> dict:
     """Walker.next_frame() per frame, footskate cleanup included; with `steer` under the steering controller, given
     a new direction each frame (as the viewer does while keys are held)."""
     from app.loader import load_data
+    from mgcore.pipeline import Options
     from mgcore.synthesis.graph import build_graph
     from mgcore.synthesis.walk import Walker
 
-    data = load_data(Path(data_dir), use_cache=False)
+    data = load_data(Path(data_dir), Options(use_cache=False))
     graph = build_graph(data.db, data.group, "hybrid", 0.02, 100.0, 20.0)
     walker = Walker(graph, seed=1, cleanup=True)   # as the viewer walks: footskate cleanup on by default
     directions = np.array([a["steer"] for a in steer_script(n, float(data.group.fps))])
@@ -128,8 +129,9 @@ def rebuild_latency(data_dir: str, trials: int = 20) -> dict:
     from app.loader import load_data
     from app.session import WalkSession
     from app.state import AppState
+    from mgcore.pipeline import Options
 
-    data = load_data(Path(data_dir), use_cache=False)
+    data = load_data(Path(data_dir), Options(use_cache=False))
     state = AppState(mode="hybrid")
     session = WalkSession(state, data, threaded=True)
     lat = []

@@ -1,19 +1,21 @@
-"""mg core: pure numpy motion-graph library (no GL imports).
+"""mg core: a pure numpy motion-graph library in layers (no GL imports; docs/architecture.md).
 
-Data flow: bvh → kinematics → dataset → body → distance → graph → walk (see docs/architecture.md).
+    base ─ motion ─ physics ─ database ─ synthesis ─ pipeline ─ study      (each layer imports only those before it)
 
 The public API for scripts and notebooks is a handful of top-level names (docs/api.md), imported on first use so
-`import mgcore` stays light (no numba, no scipy, no GL until a name is touched):
+`import mgcore` stays light (no numba, no scipy, no GL until a name is touched). The pipeline is the one way
+through the stages, each computed once:
 
     import mgcore
-    result = mgcore.load_motions("clips/", fps=30)          # LoadResult: .groups (MotionGroup), .errors
-    group = result.select_group()                            # the group with the most frames
-    body = mgcore.build_body(group.skeleton, mass_kg=75)
-    db = mgcore.build_database(group, mgcore.compute_momentum(group, body))   # or mgcore.load_or_build([group])
-    graph = mgcore.build_graph(db, group, "hybrid", pc=0.015, lin=50, ang=7.5)
-    frames = mgcore.Walker(graph, seed=0).take_seconds(10)
+    pipe = mgcore.open("clips/", fps=30)                     # mgcore.Options, checked as a whole
+    group = pipe.group()                                     # the skeleton group with the most frames
+    graph = pipe.graph(group, "hybrid", pc=0.015, lin=50, ang=7.5)   # body, momenta, cached database on the way
+    frames = pipe.walker(graph, seed=0).take_seconds(10)
     mgcore.write_bvh("walk.bvh", group.skeleton, frames.root_pos_m, frames.local_quat, group.dt_s)
-    mgcore.measure_walk(frames, group, body, graph.window)  # foot skate, jumps at transitions
+    mgcore.measure_walk(frames, group, pipe.body(group), graph.window)   # foot skate, jumps at transitions
+
+The stages stay callable one by one (load_motions, build_body, compute_momentum, build_database, build_graph,
+Walker) for work the pipeline does not cover.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ _API = {
     "default_data_dir": "mgcore.base.resources",
 }
 
-__all__ = ["__version__", *_API]
+__all__ = ["__version__", *(name for name in _API if name != "open")]  # `import *` keeps builtins.open
 
 
 def __getattr__(name: str):

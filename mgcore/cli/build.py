@@ -43,67 +43,23 @@ def add_db_args(p: argparse.ArgumentParser, *, memory: bool = True) -> None:
                        help="cache folder (default: $MG_CACHE_DIR, else the user cache dir)")
 
 
-def params_from_args(args: argparse.Namespace):
-    from mgcore.database.cache import DatabaseParams
-
-    if args.window is not None:
-        from mgcore.database.tiling import check_window
-
-        args.window = check_window(args.window)
-    if getattr(args, "max_memory", None) is not None:
-        from mgcore.base.validate import check_budget
-
-        args.max_memory = check_budget(args.max_memory, "--max-memory")
-    load = {name: getattr(args, name) for name in ("trim", "root_offset", "group_by") if hasattr(args, name)}
-    return DatabaseParams(fps=args.fps, scale=args.scale, window=args.window, weights=args.weights,
-                          body_table=args.body, mass_kg=args.mass,
-                          max_memory_bytes=getattr(args, "max_memory", 2e9),
-                          momentum_pairing=getattr(args, "momentum_pairing", "corresponding"), load=load)
-
-
 def cached_databases(args: argparse.Namespace, *, show_progress: bool = True):
-    """(load result or None, databases, info) for DIR with the command's options, through the cache."""
-    import dataclasses
+    """(pipeline, databases, info) for DIR with the command's options, through the cache (an unchanged folder
+    loads without parsing BVH; then `pipeline.loaded` is False)."""
+    from mgcore.cli.common import cache_warner, open_pipeline, report_load
 
-    from mgcore.cli.common import cache_warner, choose_group, data_dir, load
-    from mgcore.database.cache import build_folder, load_or_build
-    from mgcore.database.tiling import check_window
-
-    path = data_dir(args)
-    params = params_from_args(args)
-    loaded = {}
-    warn = cache_warner(args.cache)
-
-    def do_load():
-        result = load(args)
-        if args.window is not None:
-            check_window(args.window, clip_frames=[int(b - a) for g in result.groups for a, b in g.clip_ranges])
-        loaded["result"] = result
-        return result
-
+    pipe = open_pipeline(args)
     builder = None
     if wants_scale(args):  # --scheduler / --device (mg build only): the Dask or GPU builder, identical results
         def builder(group, momentum, **kwargs):
             return build_with_args(args, group, momentum, **kwargs)
 
     if getattr(args, "group", None) is not None:
-        # One group only (an unknown id is an error listing the groups; never a silent fallback to another group)
-        result = do_load()
-        result = dataclasses.replace(result, groups=[choose_group(result, args.group)])
-        with _progress(show_progress) as cb:
-            try:
-                dbs, info = load_or_build(result, params, cache_dir=args.cache, progress=cb, warn=warn,
-                                          builder=builder)
-            except ValueError as exc:
-                raise CLIError(str(exc)) from None
-        return result, dbs, info
+        report_load(args, pipe)  # one group only: an unknown id is an error listing the groups
     with _progress(show_progress) as cb:
-        try:
-            dbs, info = build_folder(path, params, cache_dir=args.cache, progress=cb, load=do_load, builder=builder,
-                                     warn=warn)
-        except ValueError as exc:
-            raise CLIError(str(exc)) from None
-    return loaded.get("result"), dbs, info
+        dbs, info = pipe.databases(args.group, progress=cb, warn=cache_warner(args.cache), builder=builder,
+                                   loaded=lambda: report_load(args, pipe))
+    return pipe, dbs, info
 
 
 class _progress:

@@ -9,7 +9,6 @@ from pathlib import Path
 
 from mgcore.base import validate
 from mgcore.base.resources import default_data_dir
-from mgcore.database import tiling
 
 # The built-in synthetic data set (`mg synth` writes it; see assets/README.md), shipped in the wheel as mg_data.
 DEFAULT_DATA_DIR = default_data_dir()
@@ -53,31 +52,52 @@ def add_data_args(parser: argparse.ArgumentParser, *, optional_dir: bool = True)
                             "another kind")
 
 
+def options_from_args(args: argparse.Namespace):
+    """The mgcore.pipeline.Options of a command's arguments (the one mapping from CLI names to options)."""
+    from mgcore.pipeline import Options
+
+    return Options(fps=args.fps, scale=args.scale, trim=getattr(args, "trim", "auto"),
+                   root_offset=getattr(args, "root_offset", "replace"), group_by=getattr(args, "group_by", "names"),
+                   body_table=getattr(args, "body", "male"), mass_kg=getattr(args, "mass", 75.0),
+                   window=getattr(args, "window", None), weights=getattr(args, "weights", "uniform"),
+                   momentum_pairing=getattr(args, "momentum_pairing", "corresponding"),
+                   max_memory_bytes=getattr(args, "max_memory", None) or 2e9, cache_dir=getattr(args, "cache", None),
+                   use_cache=not getattr(args, "no_cache", False))
+
+
+def open_pipeline(args: argparse.Namespace):
+    """The command's mgcore.pipeline.Pipeline: every option checked before any work (the pipeline's options as a
+    whole, then the command's own: seed, seconds, thresholds, group); the clips are read on first use."""
+    from mgcore import pipeline
+
+    check_command_args(args)
+    pipe = pipeline.open(args.dir, options_from_args(args))
+    for name in ("fps", "scale", "window"):   # the normalised values, for the commands that print them
+        if hasattr(args, name):
+            setattr(args, name, getattr(pipe.options, name))
+    return pipe
+
+
 def data_dir(args: argparse.Namespace) -> Path:
-    """DIR (or the built-in data set), after checking the loading options (every data command comes here first)."""
-    check_data_args(args)
-    path = Path(args.dir) if args.dir else DEFAULT_DATA_DIR
-    if not path.exists():
-        if args.dir is None:
-            raise CLIError(f"the built-in data set is missing at {path}; run `mg synth {path}` or give a folder")
-        raise CLIError(f"{path}: no such file or folder")
-    return path
+    """DIR (or the built-in data set), after checking every option."""
+    return open_pipeline(args).path
 
 
 def load(args: argparse.Namespace, *, quiet: bool = False, allow_empty: bool = False):
-    """Load DIR with the shared options. Bad files and loader warnings (trimmed clips, mixed proportions) are
-    reported one line each on stderr (`quiet`: the caller reports them). None loadable is an error, after every bad
-    file's reason, unless `allow_empty` (the caller reports the empty result, e.g. `mg info --json`)."""
-    from mgcore.motion.bvh import BVHError
-    from mgcore.motion.dataset import check_scale, load_motions
+    """The command's pipeline with its clips loaded. Bad files and loader warnings (trimmed clips, mixed
+    proportions) are reported one line each on stderr (`quiet`: the caller reports them). None loadable is an
+    error, after every bad file's reason, unless `allow_empty` (the caller reports the empty result, e.g.
+    `mg info --json`)."""
+    pipe = open_pipeline(args)
+    report_load(args, pipe, quiet=quiet, allow_empty=allow_empty)
+    return pipe
 
-    path = data_dir(args)
-    try:
-        result = load_motions(path, fps=args.fps, scale=args.scale, trim=getattr(args, "trim", "auto"),
-                              root_offset=getattr(args, "root_offset", "replace"),
-                              group_by=getattr(args, "group_by", "names"))
-    except (BVHError, ValueError) as exc:
-        raise CLIError(str(exc)) from None
+
+def report_load(args: argparse.Namespace, pipe, *, quiet: bool = False, allow_empty: bool = False) -> None:
+    """Read the clips of `pipe` and say what went wrong on the way (see `load`); check --scale and --group."""
+    from mgcore.motion.dataset import check_scale
+
+    result = pipe.result
     if not quiet:
         for err in result.errors:
             print(f"skipped {err}", file=sys.stderr)
@@ -85,28 +105,22 @@ def load(args: argparse.Namespace, *, quiet: bool = False, allow_empty: bool = F
             print(f"warning: {warning}", file=sys.stderr)
     if not result.groups:
         if allow_empty:
-            return result
+            return
         if quiet:  # the reasons were not printed above: the user must see why nothing loaded
             for err in result.errors:
                 print(f"skipped {err}", file=sys.stderr)
         bad = f" ({len(result.errors)} bad files, reasons above)" if result.errors else ""
-        raise CLIError(f"{path}: no loadable BVH clip{bad}")
-    check_scale(result, args.scale, force=getattr(args, "force", False))
+        raise CLIError(f"{pipe.path}: no loadable BVH clip{bad}")
+    check_scale(result, pipe.options.scale, force=getattr(args, "force", False))
     if getattr(args, "group", None) is not None:
         validate.check_group(result, args.group)  # every command: an unknown id is an error listing the groups
-    return result
 
 
-def check_data_args(args: argparse.Namespace) -> None:
-    """The loading options (--fps, --scale, --mass, --group, --window when present), checked before any work."""
-    args.fps = validate.check_fps(args.fps)
-    args.scale = validate.check_scale_value(args.scale)
-    if getattr(args, "mass", None) is not None:
-        args.mass = validate.check_mass(args.mass)
+def check_command_args(args: argparse.Namespace) -> None:
+    """The command's own options (--group, --seed, --seconds, numeric thresholds), checked before any work; the
+    data options are mgcore.pipeline.Options', checked as a whole when the pipeline opens."""
     if getattr(args, "group", None) is not None:
         args.group = validate.check_int(args.group, "--group", lo=0)
-    if getattr(args, "window", None) is not None:
-        args.window = tiling.check_window(args.window)
     if getattr(args, "seed", None) is not None:
         args.seed = validate.check_seed(args.seed)
     if getattr(args, "seconds", None) is not None:

@@ -52,9 +52,9 @@ def find_clip(result, clip: str):
 
 def run(args: argparse.Namespace) -> int:
     from mgcore.database.distance import default_window, pair_distance, point_cloud_weights
-    from mgcore.physics.body import build_body, compute_momentum
 
-    result = load(args)
+    pipe = load(args)
+    result = pipe.result
     (ca_name, fa), (cb_name, fb) = parse_ref(args.a), parse_ref(args.b)
     ga, ca = find_clip(result, ca_name)
     gb, cb = find_clip(result, cb_name)
@@ -73,8 +73,7 @@ def run(args: argparse.Namespace) -> int:
                            f"(0..{stop - start - 1} at {g.fps:g} fps)")
         refs.append(start + f)
     i, j = refs
-    body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
-    mom = compute_momentum(g, body)
+    body, mom = pipe.body(g), pipe.momentum(g)
     try:
         weights = point_cloud_weights(g, args.weights, body)
     except ValueError as exc:

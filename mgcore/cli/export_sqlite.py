@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from mgcore.cli.build import add_db_args, cached_databases
-from mgcore.cli.common import CLIError, add_data_args, load, print_json
+from mgcore.cli.common import CLIError, add_data_args, print_json
 
 
 def register(sub) -> None:
@@ -33,11 +33,10 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError(f"{out} is data, not the output: give the data and the database, "
                        f"e.g. mg export-sqlite {out} out.db")
     check_output_file(args.out, "sqlite", force=args.force, option="OUT.db")
-    result, dbs, _ = cached_databases(args, show_progress=not args.json)
-    if result is None:  # the databases came from the cache; the clips' names and ranges still need the files
-        result = load(args, quiet=True)
+    pipe, dbs, _ = cached_databases(args, show_progress=not args.json)
+    groups = pipe.groups if args.group is None else [pipe.group(args.group)]  # names and ranges need the clips
     try:
-        info = export_sqlite(args.out, result.groups, dbs, all_pairs=args.all)
+        info = export_sqlite(args.out, groups, dbs, all_pairs=args.all)
     except (OSError, ValueError) as exc:
         raise CLIError(f"{args.out}: {exc}") from None
     if args.json:

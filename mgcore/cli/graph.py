@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mgcore.cli.common import CLIError, add_data_args, choose_group, load, print_json
+from mgcore.cli.common import CLIError, add_data_args, open_pipeline, print_json, report_load
 
 
 def add_graph_args(p: argparse.ArgumentParser) -> None:
@@ -52,46 +52,26 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def database(args: argparse.Namespace, group):
-    """The group's distance database, from the cache (mgcore.database.cache) when a valid entry exists."""
-    from mgcore.cli.build import params_from_args
-    from mgcore.cli.common import cache_warner
-    from mgcore.database.cache import load_or_build
-
-    try:
-        dbs, _ = load_or_build([group], params_from_args(args), cache_dir=args.cache,
-                               warn=cache_warner(args.cache))
-    except ValueError as exc:
-        raise CLIError(str(exc)) from None
-    return dbs[0]
-
-
 def build(args: argparse.Namespace):
-    """Load, choose the group, get its database and build the graph. Returns (group, graph)."""
-    from mgcore.base.validate import check_thresholds as validate_thresholds
-    from mgcore.synthesis.graph import build_graph, check_thresholds
+    """The command's pipeline, its group and the graph for the command's mode and thresholds: (pipe, group,
+    graph). Every option is checked before the clips are read."""
+    from mgcore.cli.common import cache_warner
 
-    extra = {k: getattr(args, k) for k in ("grf", "torque") if getattr(args, k, None) is not None}
-    validate_thresholds(args.mode, pc=args.pc, lin=args.lin, ang=args.ang, **extra)
     grf, torque = getattr(args, "grf", None), getattr(args, "torque", None)
+    pipe = open_pipeline(args)
+    # The thresholds against each other (e.g. --grf outside hybrid mode), before any work
+    from mgcore.synthesis.graph import check_thresholds
+
     try:
         check_thresholds(args.mode, args.pc, args.lin, args.ang, grf, torque)
     except ValueError as exc:
         raise CLIError(str(exc)) from None
-    result = load(args)
-    group = choose_group(result, args.group)
-    if args.window is not None:
-        from mgcore.database.tiling import check_window
-
-        check_window(args.window, clip_frames=[int(b - a) for a, b in group.clip_ranges])
-    db = database(args, group)
-    try:
-        graph = build_graph(db, group, args.mode, args.pc, args.lin, args.ang, grf, torque)
-    except ValueError as exc:
-        raise CLIError(str(exc)) from None
+    report_load(args, pipe)
+    group = pipe.group(args.group)
+    graph = pipe.graph(group, args.mode, args.pc, args.lin, args.ang, grf, torque, warn=cache_warner(args.cache))
     if graph.message:
         print(f"mg {args.command}: {graph.message}", file=sys.stderr)
-    return group, graph
+    return pipe, group, graph
 
 
 def summary(graph, group) -> dict:
@@ -103,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         from mgcore.base.validate import check_output_file
 
         check_output_file(args.graphml, "graphml", force=args.force, option="--graphml")
-    group, graph = build(args)
+    _, group, graph = build(args)
     if args.graphml:
         try:
             graph.write_graphml(args.graphml)

@@ -22,9 +22,10 @@ def register(sub) -> None:
 def collect(args: argparse.Namespace) -> dict:
     import numpy as np
 
-    from mgcore.physics.body import GRAVITY_M_S2, body_table, build_body, compute_momentum, estimate_stature_m
+    from mgcore.physics.body import GRAVITY_M_S2, body_table, build_body, estimate_stature_m
 
-    result = load(args, quiet=True, allow_empty=True)
+    pipe = load(args, quiet=True, allow_empty=True)
+    result = pipe.result
     if not result.groups and not args.json:
         for e in result.errors:
             print(f"skipped {e.message}", file=sys.stderr)
@@ -32,8 +33,7 @@ def collect(args: argparse.Namespace) -> dict:
         raise CLIError(f"{result.root}: no loadable BVH clip{bad}")
     clips, groups, bodies = [], [], []
     for g in result.groups:
-        body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
-        mom = compute_momentum(g, body)
+        body, mom = pipe.body(g), pipe.momentum(g)
         # Each clip's stature from its own file's bones (clips of another subject are retargeted in the group).
         statures = {}
         for s in np.unique(g.skeleton_set).tolist():

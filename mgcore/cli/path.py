@@ -107,10 +107,9 @@ def check_path(pts: np.ndarray, where: str) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mgcore.base.validate import check_number, check_output_file, check_seed
+    from mgcore.base.validate import check_number, check_output_file
     from mgcore.synthesis import control
 
-    args.seed = check_seed(args.seed)
     pts = parse_points(args.path_points) if args.path_points is not None else read_path_file(args.path_file)
     if args.speed is not None:
         check_number(args.speed, "--speed", lo=0.05, hi=20.0, unit="m/s")
@@ -119,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
         check_number(args.max_seconds, "--max-seconds", lo=0.1, hi=3600.0, unit="s")
     if args.out:
         check_output_file(args.out, "bvh", force=args.force, option="--out")
-    group, graph = build(args)
+    pipe, group, graph = build(args)
     if graph.is_empty:
         raise CLIError("the motion graph is empty, so the walk cannot turn: loosen the thresholds")
     t0 = time.perf_counter()
@@ -155,10 +154,8 @@ def run(args: argparse.Namespace) -> int:
     }
     if args.json:
         from mgcore.physics import quality
-        from mgcore.physics.body import build_body
 
-        body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
-        info["quality"] = quality.measure_walk(frames, group, body, graph.window,
+        info["quality"] = quality.measure_walk(frames, group, pipe.body(group), graph.window,
                                                transition_frames=[t.frame for t in transitions])
         print_json(info)
         return 0

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from mgcore.cli.common import CLIError, add_data_args, data_dir, load, print_json
+from mgcore.cli.common import CLIError, add_data_args, load, print_json
 
 
 def register(sub) -> None:
@@ -41,14 +41,13 @@ def collect(args: argparse.Namespace) -> dict:
 
     from mgcore.base.validate import check_positive
     from mgcore.physics import quality
-    from mgcore.physics.body import build_body, compute_momentum
 
     floor_w = check_positive(args.floor_window, "--floor-window", unit="s", allow_none=True)
-    result = load(args, quiet=True)
+    pipe = load(args, quiet=True)
+    result = pipe.result
     per_group = []
-    for g in result.groups:
-        body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
-        mom = compute_momentum(g, body)
+    for g in pipe.groups:
+        body, mom = pipe.body(g), pipe.momentum(g)
         try:
             fq = quality.frame_quality(g.world_pos_m, g.skeleton, g.dt_s, g.clip_ranges, body=body,
                                        linear=mom.linear, angular=mom.angular, floor_window_s=floor_w)
@@ -60,9 +59,9 @@ def collect(args: argparse.Namespace) -> dict:
     source = args.dir
     if args.source is not None:
         src_args = argparse.Namespace(**{**vars(args), "dir": args.source})
-        data_dir(src_args)
-        src = load(src_args, quiet=True).select_group(None)
-        src_body = build_body(src.skeleton, mass_kg=args.mass, table=args.body)
+        src_pipe = load(src_args, quiet=True)
+        src = src_pipe.group()
+        src_body = src_pipe.body(src)
         try:
             reference = quality.source_reference(src, src_body, floor_window_s=floor_w)
         except ValueError as exc:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mgcore.cli.common import CLIError, add_data_args, choose_group, load
+from mgcore.cli.common import CLIError, add_data_args, load
 
 SWEEP_OUTPUTS = ("results.csv", "fronts.csv", "table.md", "summary.md", "info.json", "*.png")
 
@@ -92,8 +92,7 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from mgcore.physics.body import build_body, compute_momentum
-    from mgcore.study.sweep import group_database, run_sweep
+    from mgcore.study.sweep import run_sweep, timed_stages
     from mgcore.study.writeup import analyse, write_outputs
 
     t_start = time.perf_counter()
@@ -119,20 +118,10 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, SWEEP_OUTPUTS, force=args.force, option="--out")
 
     t0 = time.perf_counter()
-    result = load(args)
-    group = choose_group(result, args.group)
-    t1 = time.perf_counter()
-    body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
-    momentum = compute_momentum(group, body)
-    t2 = time.perf_counter()
-    from mgcore.cli.build import params_from_args
-
-    try:
-        db = group_database(group, body, momentum, params=params_from_args(args), cache_dir=args.cache,
-                            use_cache=not args.no_cache)
-    except ValueError as exc:
-        raise CLIError(str(exc)) from None
-    t3 = time.perf_counter()
+    pipe = load(args)
+    load_s = time.perf_counter() - t0
+    group, db, stage_s = timed_stages(pipe, args.group)
+    stage_s["load_s"] += load_s
 
     seeds = list(range(args.seed, args.seed + args.walks))
     progress, finish = _progress(len(grid), quiet=args.no_progress)
@@ -145,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         finish()
     res.info["path"] = str(Path(args.dir).resolve()) if args.dir else "built-in data set"
-    res.timings = {"load_s": t1 - t0, "momentum_s": t2 - t1, "database_s": t3 - t2, **res.timings}
+    res.timings = {**stage_s, **res.timings}
     t4 = time.perf_counter()
     an = analyse(res)
     res.timings["statistics_s"] = time.perf_counter() - t4

@@ -41,13 +41,11 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mgcore.base.validate import check_frames, check_output_file, check_seconds, check_seed
+    from mgcore.base.validate import check_frames, check_output_file
 
-    args.seconds = check_seconds(args.seconds)
-    args.seed = check_seed(args.seed)
     if args.out:
         check_output_file(args.out, "bvh", force=args.force, option="--out")
-    group, graph = build(args)
+    pipe, group, graph = build(args)
     if args.out:
         from mgcore.base.validate import check_not_input
 
@@ -56,10 +54,8 @@ def run(args: argparse.Namespace) -> int:
     # root [3] + local quaternions [J, 4] in float64, and the BVH text (~12 characters per channel)
     check_frames(args.seconds * group.fps, 8 * (3 + 4 * n_joints) + 12 * (3 + 3 * n_joints),
                  f"a {args.seconds:g} s walk at {group.fps:g} fps", "lower --seconds or --fps")
-    from mgcore.synthesis.walk import Walker
-
     try:
-        walker = Walker(graph, seed=args.seed, policy=args.policy, min_transition_s=args.min_transition_s)
+        walker = pipe.walker(graph, seed=args.seed, policy=args.policy, min_transition_s=args.min_transition_s)
     except ValueError as exc:
         raise CLIError(f"--min-transition-s: {exc}") from None
     frames = walker.take_seconds(args.seconds)
@@ -82,10 +78,8 @@ def run(args: argparse.Namespace) -> int:
     }
     if args.json:
         from mgcore.physics import quality
-        from mgcore.physics.body import build_body
 
-        body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
-        info["quality"] = quality.measure_walk(frames, group, body, graph.window,
+        info["quality"] = quality.measure_walk(frames, group, pipe.body(group), graph.window,
                                                transition_frames=[t.frame for t in walker.transitions])
         print_json(info)
         return 0

@@ -814,49 +814,26 @@ def _fill_row(t: dict, r: int, s: dict, wp: WalkParts, seconds: float) -> None:
 def prepare(path: str | os.PathLike, *, fps: float = 30.0, scale: float | None = None, group_id: int | None = None,
             mass_kg: float = 75.0, body_table: str = "male", window: int | None = None, weights: str = "uniform",
             cache_dir=None, use_cache: bool = False, momentum_pairing: str = "corresponding"):
-    """Load `path`, pick the group (the one with most frames by default), compute momenta and the distance database.
-    Returns `(group, db, timings)` with timings load_s, momentum_s, database_s. By default the database is built
-    here (so the time includes it); `use_cache` goes through mgcore.database.cache instead. `momentum_pairing`: which
-    frames the momentum, force and torque distances compare (mgcore.database.distance: "corresponding" or the report's
-    "endpoints")."""
-    from mgcore.motion.dataset import load_motions
-    from mgcore.physics.body import build_body, compute_momentum
+    """Load `path` (mgcore.pipeline), pick the group (the one with most frames by default), compute momenta and the
+    distance database. Returns `(group, db, timings)` with timings load_s, momentum_s, database_s. By default the
+    database is built here (so the time includes it); `use_cache` goes through mgcore.database.cache instead."""
+    from mgcore import pipeline
 
+    pipe = pipeline.open(path, fps=fps, scale=scale, mass_kg=mass_kg, body_table=body_table, window=window,
+                         weights=weights, cache_dir=cache_dir, use_cache=use_cache, momentum_pairing=momentum_pairing)
+    return timed_stages(pipe, group_id)
+
+
+def timed_stages(pipe, group_id: int | None = None):
+    """`(group, db, timings)` of a mgcore.pipeline.Pipeline: each stage timed (load_s, momentum_s, database_s)."""
     t0 = time.perf_counter()
-    result = load_motions(path, fps=fps, scale=scale)
-    group = result.select_group(group_id)
+    group = pipe.group(group_id)
     t1 = time.perf_counter()
-    body = build_body(group.skeleton, mass_kg=mass_kg, table=body_table)
-    momentum = compute_momentum(group, body)
+    pipe.momentum(group)
     t2 = time.perf_counter()
-    params = None
-    if use_cache:
-        from mgcore.database.cache import DatabaseParams
-
-        params = DatabaseParams(fps=fps, scale=scale, window=window, weights=weights, body_table=body_table,
-                                mass_kg=mass_kg, momentum_pairing=momentum_pairing)
-    db = group_database(group, body, momentum, params=params, cache_dir=cache_dir, use_cache=use_cache,
-                        window=window, weights=weights, momentum_pairing=momentum_pairing)
+    db = pipe.database(group)
     t3 = time.perf_counter()
     return group, db, {"load_s": t1 - t0, "momentum_s": t2 - t1, "database_s": t3 - t2}
-
-
-def group_database(group, body, momentum, *, params=None, cache_dir=None, use_cache: bool = True,
-                   window: int | None = None, weights: str = "uniform", momentum_pairing: str = "corresponding"):
-    """The group's distance database: through mgcore.database.cache (`params`: a mgcore.database.cache.DatabaseParams,
-    the way `mg graph` gets it) when `use_cache`, else built here with the same window, weights and momentum pairing."""
-    if use_cache:
-        from mgcore.database.cache import load_or_build
-
-        dbs, _ = load_or_build([group], params, cache_dir=cache_dir, momenta=[momentum])
-        return dbs[0]
-    from mgcore.database.distance import build_database
-
-    if params is not None:
-        window, weights = params.window, params.weights
-        momentum_pairing = getattr(params, "momentum_pairing", momentum_pairing)
-    return build_database(group, momentum, window=window, weights=weights, body=body,
-                          momentum_pairing=momentum_pairing)
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -37,8 +37,9 @@ def test_the_ring_keeps_the_newest_frames_in_order():
 @pytest.fixture(scope="module")
 def games105(shared_bvh):
     from app.loader import load_data
+    from mgcore.pipeline import Options
 
-    return load_data(shared_bvh / "games105", fps=30, use_cache=False)
+    return load_data(shared_bvh / "games105", Options(fps=30, use_cache=False))
 
 
 def _walk(data, n: int):

@@ -18,8 +18,9 @@ W, H = 1280, 720
 @pytest.fixture(scope="module")
 def games105_data(shared_bvh):
     from app.loader import load_data
+    from mgcore.pipeline import Options
 
-    return load_data(shared_bvh / "games105", fps=30, use_cache=False)
+    return load_data(shared_bvh / "games105", Options(fps=30, use_cache=False))
 
 
 @pytest.fixture
@@ -397,10 +398,11 @@ def test_keys_reach_the_state_through_imgui(imgui_frame):
 
 def test_reopening_a_folder_uses_the_cache(shared_bvh, tmp_path):
     from app.loader import load_data
+    from mgcore.pipeline import Options
 
     progress = []
-    first = load_data(shared_bvh / "games105", cache_dir=tmp_path, progress=lambda f, m: progress.append(f))
-    again = load_data(shared_bvh / "games105", cache_dir=tmp_path)
+    first = load_data(shared_bvh / "games105", Options(cache_dir=tmp_path), progress=lambda f, m: progress.append(f))
+    again = load_data(shared_bvh / "games105", Options(cache_dir=tmp_path))
     assert not first.cache_hit and again.cache_hit
     assert progress[0] == 0.0 and progress[-1] == 1.0 and progress == sorted(progress)
     np.testing.assert_array_equal(first.db.candidates["pointcloud"].a, again.db.candidates["pointcloud"].a)
@@ -408,13 +410,14 @@ def test_reopening_a_folder_uses_the_cache(shared_bvh, tmp_path):
 
 def test_a_database_built_in_a_child_process_lands_in_the_cache(shared_bvh, tmp_path):
     from app.loader import load_data
+    from mgcore.pipeline import Options
 
     seen = []
-    data = load_data(shared_bvh / "games105", cache_dir=tmp_path, build_in_child=True,
+    data = load_data(shared_bvh / "games105", Options(cache_dir=tmp_path), build_in_child=True,
                      progress=lambda f, m: seen.append(m))
     assert not data.cache_hit and list(tmp_path.glob("db-*.json"))
     assert any("pairs" in m for m in seen), "the child's progress reached the parent"
-    assert load_data(shared_bvh / "games105", cache_dir=tmp_path).cache_hit
+    assert load_data(shared_bvh / "games105", Options(cache_dir=tmp_path)).cache_hit
 
 
 # -- layout and live plot (issue 13) ---------------------------------------------------------------------------------

@@ -181,7 +181,7 @@ def synth_walk(tmp_path_factory):
     from mgcore.physics.body import build_body
     from mgcore.synthesis.walk import Walker
 
-    group, graph = build(build_parser().parse_args(["walk", "--cache", str(tmp_path_factory.mktemp("cache"))]))
+    _, group, graph = build(build_parser().parse_args(["walk", "--cache", str(tmp_path_factory.mktemp("cache"))]))
     walker = Walker(graph, seed=0)
     frames = walker.take_seconds(60)
     body = build_body(group.skeleton)
