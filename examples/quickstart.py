@@ -1,4 +1,4 @@
-"""mg as a library: load clips, build the distance database, build a graph, walk it, write BVH, measure it.
+"""mg as a library: open a folder as a pipeline, build a graph, walk it, write BVH, measure it.
 
     python examples/quickstart.py [DIR] [--out walk.bvh] [--seconds 10]
 
@@ -23,27 +23,25 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--seconds", type=float, default=10.0)
     args = parser.parse_args(argv)
 
-    # 1. Load: every clip resampled to 30 fps, grouped by skeleton; bad files are listed, not fatal.
-    result = mgcore.load_motions(args.dir or mgcore.default_data_dir(), fps=30)
-    group = result.select_group()  # the group with the most frames
+    # 1. The pipeline: every clip resampled to 30 fps, grouped by skeleton (bad files are listed, not fatal); the
+    #    options are checked here, the stages run when first asked for, each once.
+    pipe = mgcore.open(args.dir, fps=30, mass_kg=75.0)   # None: the built-in clips
+    group = pipe.group()  # the group with the most frames
 
-    # 2. The physics body and the all-pairs distance database (from the cache when it was built before).
-    body = mgcore.build_body(group.skeleton, mass_kg=75.0)
-    (db,), _ = mgcore.load_or_build([group])
-
-    # 3. The SCC-pruned motion graph for thresholds on the point-cloud and momentum distances.
-    graph = mgcore.build_graph(db, group, "hybrid", pc=0.015, lin=50.0, ang=7.5)
+    # 2. The SCC-pruned motion graph for thresholds on the point-cloud and momentum distances; on the way the body,
+    #    the momenta and the all-pairs distance database (from the cache when it was built before, as `mg build`).
+    graph = pipe.graph(group, "hybrid", pc=0.015, lin=50.0, ang=7.5)
     if graph.message:
         raise SystemExit(f"no usable graph: {graph.message}")
 
-    # 4. A seeded random walk with Kovar's aligned, blended transitions; written as BVH.
-    walker = mgcore.Walker(graph, seed=0)
+    # 3. A seeded random walk with Kovar's aligned, blended transitions; written as BVH.
+    walker = pipe.walker(graph, seed=0)
     frames = walker.take_seconds(args.seconds)
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="mg-quickstart-")) / "walk.bvh"
     mgcore.write_bvh(out, group.skeleton, frames.root_pos_m, frames.local_quat, group.dt_s)
 
-    # 5. The walk's quality: foot skate and the jumps at transitions, against the source clips.
-    quality = mgcore.measure_walk(frames, group, body, graph.window,
+    # 4. The walk's quality: foot skate and the jumps at transitions, against the source clips.
+    quality = mgcore.measure_walk(frames, group, pipe.body(group), graph.window,
                                   transition_frames=[t.frame for t in walker.transitions])
     report = {
         "clips": len(group.clip_names), "frames_loaded": int(group.n_frames),

@@ -26,6 +26,9 @@ __version__ = "0.1.0"
 
 # name → module that defines it
 _API = {
+    "open": "mgcore.pipeline",
+    "Options": "mgcore.pipeline",
+    "Pipeline": "mgcore.pipeline",
     "load_motions": "mgcore.motion.dataset",
     "build_body": "mgcore.physics.body",
     "compute_momentum": "mgcore.physics.body",

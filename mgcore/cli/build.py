@@ -3,44 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 
-from mgcore.cli.common import CLIError, add_data_args, print_json
-
-_SIZE = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*([kmgt]?i?b?)\s*$", re.IGNORECASE)
-_UNITS = {"": 1, "b": 1, "k": 1e3, "kb": 1e3, "kib": 1024, "m": 1e6, "mb": 1e6, "mib": 1024**2,
-          "g": 1e9, "gb": 1e9, "gib": 1024**3, "t": 1e12, "tb": 1e12, "tib": 1024**4}
-
-
-def parse_size(text: str) -> float:
-    """'2GB', '500 MiB', '1e9' → bytes."""
-    m = _SIZE.match(str(text))
-    if not m or m.group(2).lower() not in _UNITS:
-        raise argparse.ArgumentTypeError(f"not a memory size: {text!r} (e.g. 2GB, 512MiB)")
-    value = float(m.group(1)) * _UNITS[m.group(2).lower()]
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"memory size must be > 0: {text!r}")
-    return value
-
-
-def add_db_args(p: argparse.ArgumentParser, *, memory: bool = True) -> None:
-    """The options that change a distance database (shared by build, distance, export-sqlite)."""
-    p.add_argument("--window", type=int, default=None,
-                   help="window k in frames (default: the frame count nearest 1/3 s at the working fps)")
-    p.add_argument("--weights", choices=("uniform", "mass"), default="uniform",
-                   help="point-cloud joint weights: uniform, or the body segment masses (default uniform)")
-    p.add_argument("--momentum-pairing", choices=("corresponding", "endpoints"), default="corresponding",
-                   help="which frames the momentum, force and torque distances compare: corresponding (default: "
-                   "RMS over the k frame pairs the blend pairs, after the window's alignment) or endpoints (the "
-                   "report's reading: first frame of the A window against the last of the B window)")
-    if memory:
-        p.add_argument("--max-memory", type=parse_size, default=2e9, metavar="SIZE",
-                       help="memory budget of the build: tiles and the candidate tables stay within it "
-                       "(past it only the best candidates are kept and the caps tighten; default 2GB)")
-    if "--cache" not in p._option_string_actions:
-        p.add_argument("--cache", default=None, metavar="DIR",
-                       help="cache folder (default: $MG_CACHE_DIR, else the user cache dir)")
+from mgcore.cli.common import CLIError, print_json
+from mgcore.cli.options import DEFAULT_CONNECT_TIMEOUT_S, add_command
 
 
 def cached_databases(args: argparse.Namespace, *, show_progress: bool = True):
@@ -94,18 +60,15 @@ class _progress:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("build", help="build the distance database (cached)",
-                       description="For each skeleton group, compute Kovar's windowed point-cloud distance with its "
-                       "alignment (theta, x0, z0) for every ordered pair of frames in one streaming pass, keep the "
-                       "transition candidates (local minima of D and of the momentum distance) with their linear/"
-                       "angular momentum, force and torque distances. Results are cached by file contents and "
-                       "parameters (candidates and per-frame inputs; dense fields are recomputed on demand).")
-    add_data_args(p)
-    add_db_args(p)
-    add_scale_args(p)
+    p = add_command(sub, "build", help="build the distance database (cached)",
+                    options=("data", "database", "scale"), run=run, description="""
+        For each skeleton group, compute Kovar's windowed point-cloud distance with its alignment (theta, x0,
+        z0) for every ordered pair of frames in one streaming pass, keep the transition candidates (local minima
+        of D and of the momentum distance) with their linear/angular momentum, force and torque distances.
+        Results are cached by file contents and parameters (candidates and per-frame inputs; dense fields are
+        recomputed on demand).""")
     p.add_argument("--json", action="store_true",
                    help="print JSON: groups (frames, pairs, seconds), pairs, seconds, pairs_per_s, cache_path, cached")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -128,22 +91,6 @@ def run(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------------------------------------------
 # Scale-out options: --scheduler (Dask, mgcore.database.distributed) and --device (torch, mgcore.database.gpu)
-
-# mgcore.database.distributed.DEFAULT_CONNECT_TIMEOUT_S (not imported: keeps --help fast)
-DEFAULT_CONNECT_TIMEOUT_S = 10.0
-
-
-def add_scale_args(parser: argparse.ArgumentParser) -> None:
-    """--scheduler, --scheduler-timeout and --device for `mg build`."""
-    parser.add_argument("--scheduler", default=None, metavar="ADDR",
-                        help="build on Dask: tcp://HOST:PORT of a running `dask scheduler`, or local:N for a "
-                        "LocalCluster of N worker processes (default: this process). Results are identical.")
-    parser.add_argument("--scheduler-timeout", type=float, default=DEFAULT_CONNECT_TIMEOUT_S, metavar="S",
-                        help=f"seconds to wait for the scheduler to answer (default {DEFAULT_CONNECT_TIMEOUT_S:g})")
-    parser.add_argument("--device", default="cpu", metavar="DEV",
-                        help="tile kernel device: cpu (numba, the default) or cuda / cuda:N (PyTorch on a CUDA "
-                        "GPU); same candidates, fields within 1e-5 relative")
-
 
 def wants_scale(args: argparse.Namespace) -> bool:
     """True when `mg build` must use a scale-out builder (a scheduler or a non-CPU device was asked for)."""

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from mgcore.cli.common import print_json
+from mgcore.cli.options import add_command
 
 _ENTRY = re.compile(r"^(?P<kind>[a-z]+)-(?P<key>[0-9a-f]{16,})(?P<ext>\.[A-Za-z0-9]+)?$")
 # atomic writes leave `.NAME.XXXX.tmp` only when killed mid-write
@@ -24,10 +25,11 @@ _KIND_NAMES = {"db": "database", "folder": "folder manifest"}
 
 
 def register(sub) -> None:
-    p = sub.add_parser("cache", help="list the cached distance databases (sizes, what made them), or clear them",
-                       description="List every entry of the distance-database cache with its size and what made it "
-                       "(data folder, clips, fps, window, frames, storage, when), or `mg cache clear` to delete "
-                       "them. Only files the cache wrote are touched.")
+    p = add_command(sub, "cache", help="list the cached distance databases (sizes, what made them), or clear them",
+                    options=(), run=run, description="""
+        List every entry of the distance-database cache with its size and what made it (data folder, clips, fps,
+        window, frames, storage, when), or `mg cache clear` to delete them. Only files the cache wrote are
+        touched.""")
     p.add_argument("action", nargs="?", choices=("list", "clear"), default="list",
                    help="list (default) or clear")
     p.add_argument("--cache", default=None, metavar="DIR",
@@ -35,7 +37,6 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true",
                    help="print JSON: path, entries (key, kind, bytes, files, complete and the entry's metadata), "
                    "bytes; for clear: removed, bytes")
-    p.set_defaults(func=run)
 
 
 def _source(clip_files: list) -> str | None:

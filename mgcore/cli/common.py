@@ -19,39 +19,6 @@ DEFAULT_DATA_DIR = default_data_dir()
 CLIError = validate.ValidationError
 
 
-def add_data_args(parser: argparse.ArgumentParser, *, optional_dir: bool = True) -> None:
-    """DIR plus the loading options every data-reading subcommand shares."""
-    if optional_dir:
-        parser.add_argument("dir", nargs="?", default=None, metavar="DIR",
-                            help="BVH file or folder (searched recursively); default: the built-in data set")
-    else:
-        parser.add_argument("dir", metavar="DIR", help="BVH file or folder (searched recursively)")
-    parser.add_argument("--fps", type=float, default=30.0,
-                        help="working frame rate; every clip is resampled to it (0 keeps native rates "
-                        "when they all agree; default 30, as in the report)")
-    parser.add_argument("--scale", type=float, default=None,
-                        help="metres per file unit, overriding the detection from rest-pose height")
-    parser.add_argument("--group", type=int, default=None,
-                        help="skeleton group id (default: the group with the most frames)")
-    parser.add_argument("--body", choices=("male", "female", "average"), default="male", nargs="?", const="male",
-                        help="Plagenhoef 1983 segment table (default male)")
-    parser.add_argument("--mass", type=float, default=75.0, help="total body mass in kg (default 75)")
-    parser.add_argument("--trim", choices=("auto", "none"), default="auto",
-                        help="auto (default): drop converter artefacts at the clip ends (a T-pose or all-zero frame "
-                        "followed by a jump) and repair isolated root teleports; none: keep every frame")
-    parser.add_argument("--root-offset", choices=("replace", "add"), default="replace",
-                        help="how position channels combine with OFFSET: replace (default; as Blender, PyMO and "
-                        "MotionBuilder read them: the root channels are the absolute position) or add (OFFSET + "
-                        "channels)")
-    parser.add_argument("--group-by", choices=("names", "skeleton"), default="names",
-                        help="names (default): one group per joint names and tree, other subjects' bone lengths "
-                        "retargeted onto the group skeleton; skeleton: one group per bone-length set")
-    if "--force" not in parser._option_string_actions:
-        parser.add_argument("--force", action="store_true",
-                            help="accept a --scale that makes an implausible person, and overwrite outputs of "
-                            "another kind")
-
-
 def options_from_args(args: argparse.Namespace):
     """The mgcore.pipeline.Options of a command's arguments (the one mapping from CLI names to options)."""
     from mgcore.pipeline import Options

@@ -4,23 +4,20 @@ from __future__ import annotations
 
 import argparse
 
-from mgcore.cli.build import add_db_args
-from mgcore.cli.common import CLIError, add_data_args, load, print_json
+from mgcore.cli.common import CLIError, load, print_json
+from mgcore.cli.options import add_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("distance", help="one pair's point-cloud and momentum distances (for checking numbers)",
-                       description="Compute, directly from the two windows, D (weighted mean squared distance after "
-                       "the optimal rotation about y and xz translation, m^2), theta (rad), x0, z0 (m) and the "
-                       "linear/angular momentum, force and torque distances of the transition A_i -> B_j. FRAME "
-                       "is a frame index within the clip at the working fps; CLIP is a clip name, file stem or "
-                       "index.")
-    add_data_args(p)
-    add_db_args(p, memory=False)
+    p = add_command(sub, "distance", help="one pair's point-cloud and momentum distances (for checking numbers)",
+                    options=("data", "database-inputs"), run=run, description="""
+        Compute, directly from the two windows, D (weighted mean squared distance after the optimal rotation
+        about y and xz translation, m^2), theta (rad), x0, z0 (m) and the linear/angular momentum, force and
+        torque distances of the transition A_i -> B_j. FRAME is a frame index within the clip at the working
+        fps; CLIP is a clip name, file stem or index.""")
     p.add_argument("--a", required=True, metavar="CLIP:FRAME", help="the A frame i (window i..i+k-1)")
     p.add_argument("--b", required=True, metavar="CLIP:FRAME", help="the B frame j (window j-k+1..j)")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=run)
 
 
 def parse_ref(text: str) -> tuple[str, int]:

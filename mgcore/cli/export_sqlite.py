@@ -5,22 +5,21 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mgcore.cli.build import add_db_args, cached_databases
-from mgcore.cli.common import CLIError, add_data_args, print_json
+from mgcore.cli.build import cached_databases
+from mgcore.cli.common import CLIError, print_json
+from mgcore.cli.options import add_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("export-sqlite", help="write the database in the report's SQLite schema",
-                       description="Write tables animations(id, filename, max_timekey) and transitions(from_anim_id, "
-                       "to_anim_id, from_timekey, to_timekey, distance, linearMomentumDistance, "
-                       "angularMomentumDistance, world_rotation, translation_x, translation_z). Timekeys are seconds "
-                       "from the clip start. Rows are the transition candidates, or every valid pair with --all.")
-    add_data_args(p)
+    p = add_command(sub, "export-sqlite", help="write the database in the report's SQLite schema",
+                    options=("data", "database"), run=run, description="""
+        Write tables animations(id, filename, max_timekey) and transitions(from_anim_id, to_anim_id,
+        from_timekey, to_timekey, distance, linearMomentumDistance, angularMomentumDistance, world_rotation,
+        translation_x, translation_z). Timekeys are seconds from the clip start. Rows are the transition
+        candidates, or every valid pair with --all.""")
     p.add_argument("out", metavar="OUT.db", help="the SQLite file to write (replaced atomically)")
-    add_db_args(p)
     p.add_argument("--all", action="store_true", help="every valid pair, not only the candidates")
     p.add_argument("--json", action="store_true", help="print JSON (path, animations, transitions, all)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -10,46 +10,21 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mgcore.cli.common import CLIError, add_data_args, open_pipeline, print_json, report_load
-
-
-def add_graph_args(p: argparse.ArgumentParser) -> None:
-    """Mode and thresholds, shared with `mg walk`."""
-    from mgcore.synthesis.graph import DEFAULT_ANG, DEFAULT_LIN, DEFAULT_PC, MODES
-
-    p.add_argument("--mode", choices=MODES, default="hybrid",
-                   help="pointcloud: D ≤ pc; momentum: lin ≤ lin and ang ≤ ang (momentum candidates, the local "
-                   "minima of lin/10 + ang/1.5); hybrid: all three on the pointcloud candidates (default)")
-    p.add_argument("--pc", type=float, default=DEFAULT_PC,
-                   help=f"point-cloud distance threshold D in m² (default {DEFAULT_PC})")
-    p.add_argument("--lin", type=float, default=DEFAULT_LIN,
-                   help=f"linear momentum distance threshold in kg·m/s (default {DEFAULT_LIN})")
-    p.add_argument("--ang", type=float, default=DEFAULT_ANG,
-                   help=f"angular momentum distance threshold in kg·m²/s (default {DEFAULT_ANG})")
-    p.add_argument("--grf", type=float, default=None, metavar="N",
-                   help="hybrid mode: also keep only transitions whose ground-reaction-force distance is ≤ N newtons "
-                   "(default: no force filter)")
-    p.add_argument("--torque", type=float, default=None, metavar="NM",
-                   help="hybrid mode: also keep only transitions whose torque distance (about the COM) is ≤ NM N·m "
-                   "(default: no torque filter)")
-    from mgcore.cli.build import add_db_args
-
-    add_db_args(p, memory=False)  # --window, --weights, --cache: the database the graph is built from
+from mgcore.cli.common import CLIError, open_pipeline, print_json, report_load
+from mgcore.cli.options import add_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("graph", help="build the pruned motion graph for thresholds and print its stats",
-                       description="Build the distance database of a skeleton group (or load it from the cache), "
-                       "keep the candidate transitions that pass the thresholds, prune to the largest strongly "
-                       "connected component and print nodes, edges, transitions, densities, coverage and the mean "
-                       "and maximum transition distance, before and after pruning.")
-    add_data_args(p)
-    add_graph_args(p)
+    p = add_command(sub, "graph", help="build the pruned motion graph for thresholds and print its stats",
+                    options=("data", "graph"), run=run, description="""
+        Build the distance database of a skeleton group (or load it from the cache), keep the candidate
+        transitions that pass the thresholds, prune to the largest strongly connected component and print nodes,
+        edges, transitions, densities, coverage and the mean and maximum transition distance, before and after
+        pruning.""")
     p.add_argument("--json", action="store_true",
                    help="print JSON: nodes, edges, transitions, density_report, density_directed, coverage, mean_D, "
                    "max_D, before_pruning, message, mode, thresholds, group")
     p.add_argument("--graphml", default=None, metavar="OUT", help="also write the graph as GraphML (Gephi, yEd)")
-    p.set_defaults(func=run)
 
 
 def build(args: argparse.Namespace):

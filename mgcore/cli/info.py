@@ -5,18 +5,18 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mgcore.cli.common import CLIError, add_data_args, load, print_json
+from mgcore.cli.common import CLIError, load, print_json
+from mgcore.cli.options import add_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("info", help="list clips, skeleton groups, units, speed and momentum, and the body",
-                       description="Load a BVH folder and list, per clip: frames, frame rates, duration, skeleton "
-                       "group, unit scale, height, mean root speed and mean |p| and |L|; per group: joints and clips; "
-                       "and the physics body (total mass and segments).")
-    add_data_args(p)
+    p = add_command(sub, "info", help="list clips, skeleton groups, units, speed and momentum, and the body",
+                    options=("data",), run=run, description="""
+        Load a BVH folder and list, per clip: frames, frame rates, duration, skeleton group, unit scale, height,
+        mean root speed and mean |p| and |L|; per group: joints and clips; and the physics body (total mass and
+        segments).""")
     p.add_argument("--json", action="store_true", help="print JSON (keys: clips, groups, body, errors); exit 2 "
                    "when no clip loads (clips empty, errors filled)")
-    p.set_defaults(func=run)
 
 
 def collect(args: argparse.Namespace) -> dict:

@@ -13,20 +13,20 @@ import json
 import time
 from typing import TYPE_CHECKING
 
-from mgcore.cli.common import CLIError, add_data_args, print_json
-from mgcore.cli.graph import add_graph_args, build, summary
+from mgcore.cli.common import CLIError, print_json
+from mgcore.cli.graph import build, summary
+from mgcore.cli.options import add_command
 
 if TYPE_CHECKING:
     import numpy as np
 
 
 def register(sub) -> None:
-    p = sub.add_parser("path", help="walk along a floor path (x,z points in metres) and write the motion as BVH",
-                       description="Build the pruned motion graph, start at the path's first point facing its first "
-                       "segment, let the path planner (beam search over the graph's edges, replanning over a "
-                       "horizon) choose the transitions, stop at the end, clean the feet and write the motion.")
-    add_data_args(p)
-    add_graph_args(p)
+    p = add_command(sub, "path", help="walk along a floor path (x,z points in metres) and write the motion as BVH",
+                    options=("data", "graph"), run=run, description="""
+        Build the pruned motion graph, start at the path's first point facing its first segment, let the path
+        planner (beam search over the graph's edges, replanning over a horizon) choose the transitions, stop at
+        the end, clean the feet and write the motion.""")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--path", dest="path_points", metavar='"X,Z X,Z ..."',
                      help='the path\'s points in metres on the floor (x, z; y is up), e.g. "0,0 6,0 6,6"')
@@ -48,7 +48,6 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true",
                    help="print JSON: frames, seconds, path_length_m, walked_length_m, mean_error_m, max_error_m, "
                    "end_distance_m, reached_end, transitions, planning_ms_mean, planning_ms_max, quality, graph")
-    p.set_defaults(func=run)
 
 
 def parse_points(text: str, where: str = "--path") -> np.ndarray:

@@ -9,16 +9,16 @@ from __future__ import annotations
 
 import argparse
 
-from mgcore.cli.common import CLIError, add_data_args, load, print_json
+from mgcore.cli.common import CLIError, load, print_json
+from mgcore.cli.options import add_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("quality", help="measure foot skate, contact and continuity of BVH motion (METHOD.md §7)",
-                       description="Load a BVH file or folder (a walk from `mg walk --out` too) and measure, per clip "
-                       "and overall: foot contact (toe below 2.5 cm above the clip's floor), MANN foot skate, root "
-                       "and COM velocity jumps and momentum jumps, each against the p99 of a reference (--source, "
-                       "else the loaded clips).")
-    add_data_args(p, optional_dir=False)
+    p = add_command(sub, "quality", help="measure foot skate, contact and continuity of BVH motion (METHOD.md §7)",
+                    options=("data-required",), run=run, description="""
+        Load a BVH file or folder (a walk from `mg walk --out` too) and measure, per clip and overall: foot
+        contact (toe below 2.5 cm above the clip's floor), MANN foot skate, root and COM velocity jumps and
+        momentum jumps, each against the p99 of a reference (--source, else the loaded clips).""")
     p.add_argument("--source", default=None, metavar="DIR",
                    help="source clips to compare with (their foot skate and continuity p99), loaded with the same "
                    "options; default: the loaded clips themselves")
@@ -29,7 +29,6 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true",
                    help="print JSON: clips (name, file, group, frames, foot_skate_m_s, contact_fraction, continuity "
                    "numbers), overall, reference, errors")
-    p.set_defaults(func=run)
 
 
 def _rounded(d: dict) -> dict:

@@ -13,22 +13,22 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mgcore.cli.common import CLIError, add_data_args, load
+from mgcore.cli.common import CLIError, load
+from mgcore.cli.options import add_command
 
 SWEEP_OUTPUTS = ("results.csv", "fronts.csv", "table.md", "summary.md", "info.json", "*.png")
 
 
 def register(sub) -> None:
-    p = sub.add_parser("sweep", help="reproduce the report's threshold sweep and compare its metrics fairly: CSV, "
-                       "fronts, charts, table and verdicts",
-                       description="Sweep the point-cloud, momentum and hybrid thresholds (default: the report's "
-                       "grids, 1,110 graphs) and the fair comparison's fine grids per metric (point cloud, momentum, "
-                       "hybrid, force) with a random filter of equal strength as the control; measure every graph "
-                       "and its walks (transition distance, transitions per second, foot skate); write results.csv, "
-                       "fronts.csv, PNG charts (the report's Figures 4-7, 9, 10, the density analysis, the fronts), "
-                       "table.md and summary.md (which metric is better at equal coverage, with 95 % bootstrap "
-                       "intervals, and the report's claims judged on its own statistics).")
-    add_data_args(p)
+    p = add_command(sub, "sweep", help="reproduce the report's threshold sweep and compare its metrics fairly: CSV, "
+                    "fronts, charts, table and verdicts",
+                    options=("data", "database-inputs"), run=run, description="""
+        Sweep the point-cloud, momentum and hybrid thresholds (default: the report's grids, 1,110 graphs) and
+        the fair comparison's fine grids per metric (point cloud, momentum, hybrid, force) with a random filter
+        of equal strength as the control; measure every graph and its walks (transition distance, transitions
+        per second, foot skate); write results.csv, fronts.csv, PNG charts (the report's Figures 4-7, 9, 10, the
+        density analysis, the fronts), table.md and summary.md (which metric is better at equal coverage, with
+        95 % bootstrap intervals, and the report's claims judged on its own statistics).""")
     p.add_argument("--out", required=True, metavar="OUTDIR", help="folder for results.csv, charts, table.md, "
                    "summary.md and info.json (created if missing)")
     p.add_argument("--seconds", type=float, default=60.0, help="length of each walk in seconds (default 60)")
@@ -64,12 +64,8 @@ def register(sub) -> None:
                    "{start, stop, step} tables); flags override it")
     p.add_argument("--no-charts", action="store_true", help="skip the PNG charts")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    from mgcore.cli.build import add_db_args
-
-    add_db_args(p, memory=False)  # --window, --weights, --cache: the same database `mg graph` uses
     p.add_argument("--no-cache", action="store_true",
                    help="build the distance database here instead of using the cache (for timing the whole sweep)")
-    p.set_defaults(func=run)
 
 
 def grid_from_args(args: argparse.Namespace):

@@ -5,19 +5,20 @@ from __future__ import annotations
 import argparse
 
 from mgcore.cli.common import CLIError, print_json
+from mgcore.cli.options import add_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("synth", help="generate the built-in synthetic locomotion clips as BVH",
-                       description="Generate mg's procedural data set: 11 clips of a 27-bone humanoid at 60 fps "
-                       "(walks at 0.6-1.8 m/s, a jog, a run, left and right curved walks, a start-walk-stop and an "
-                       "idle), feet planted by leg IK. The same seed writes byte-identical files. This data is "
-                       "synthetic; for real motion, point mg at a folder of BVH files (e.g. the CMU database).")
+    p = add_command(sub, "synth", help="generate the built-in synthetic locomotion clips as BVH",
+                    options=(), run=run, description="""
+        Generate mg's procedural data set: 11 clips of a 27-bone humanoid at 60 fps (walks at 0.6-1.8 m/s, a
+        jog, a run, left and right curved walks, a start-walk-stop and an idle), feet planted by leg IK. The
+        same seed writes byte-identical files. This data is synthetic; for real motion, point mg at a folder of
+        BVH files (e.g. the CMU database).""")
     p.add_argument("outdir", metavar="OUTDIR", help="folder to write the .bvh files into (created if needed)")
     p.add_argument("--seed", type=int, default=None, help="per-clip variation seed (default: the built-in set's)")
     p.add_argument("--fps", type=float, default=None, help="frame rate of the written clips (default 60)")
     p.add_argument("--json", action="store_true", help="print JSON (keys: outdir, seed, fps, clips)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

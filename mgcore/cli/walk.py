@@ -8,17 +8,17 @@ from __future__ import annotations
 
 import argparse
 
-from mgcore.cli.common import CLIError, add_data_args, print_json
-from mgcore.cli.graph import add_graph_args, build, summary
+from mgcore.cli.common import CLIError, print_json
+from mgcore.cli.graph import build, summary
+from mgcore.cli.options import add_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("walk", help="synthesize a random walk over the motion graph and write it as BVH",
-                       description="Build the pruned motion graph for the thresholds, walk it at random from a "
-                       "seed (the same seed gives the same walk), blend each transition over the database window "
-                       "and write the motion as BVH on the group's skeleton.")
-    add_data_args(p)
-    add_graph_args(p)
+    p = add_command(sub, "walk", help="synthesize a random walk over the motion graph and write it as BVH",
+                    options=("data", "graph"), run=run, description="""
+        Build the pruned motion graph for the thresholds, walk it at random from a seed (the same seed gives the
+        same walk), blend each transition over the database window and write the motion as BVH on the group's
+        skeleton.""")
     p.add_argument("--seconds", type=float, default=60.0, help="length of the walk in seconds (default 60)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--policy", choices=("uniform", "weighted"), default="uniform",
@@ -37,7 +37,6 @@ def register(sub) -> None:
                    "mean_transition_distance, graph (the `mg graph` stats), quality "
                    "(mgcore.physics.quality.measure_walk: "
                    "foot_skate_m_s, foot_skate_blend_m_s, source_foot_skate_m_s, continuity ratios)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

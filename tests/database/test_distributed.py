@@ -14,7 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mgcore.cli.build import add_scale_args, build_with_args, wants_scale
+from mgcore.cli.build import build_with_args, wants_scale
+from mgcore.cli.options import add_scale_args
 from mgcore.database import distance, tiling
 from mgcore.database.distributed import (
     SchedulerError,

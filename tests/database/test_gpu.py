@@ -151,8 +151,9 @@ def test_missing_torch_is_a_clear_error(monkeypatch):
 def test_cli_device_cuda_without_gpu(games105_30fps):
     import argparse
 
-    from mgcore.cli.build import add_scale_args, build_with_args
+    from mgcore.cli.build import build_with_args
     from mgcore.cli.common import CLIError
+    from mgcore.cli.options import add_scale_args
 
     try:
         import torch
