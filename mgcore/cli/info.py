@@ -5,26 +5,27 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mgcore.cli.common import CLIError, add_data_args, load, print_json
+from mgcore.cli.common import CLIError, load, print_json
+from mgcore.cli.options import add_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("info", help="list clips, skeleton groups, units, speed and momentum, and the body",
-                       description="Load a BVH folder and list, per clip: frames, frame rates, duration, skeleton "
-                       "group, unit scale, height, mean root speed and mean |p| and |L|; per group: joints and clips; "
-                       "and the physics body (total mass and segments).")
-    add_data_args(p)
+    p = add_command(sub, "info", help="list clips, skeleton groups, units, speed and momentum, and the body",
+                    options=("data",), run=run, description="""
+        Load a BVH folder and list, per clip: frames, frame rates, duration, skeleton group, unit scale, height,
+        mean root speed and mean |p| and |L|; per group: joints and clips; and the physics body (total mass and
+        segments).""")
     p.add_argument("--json", action="store_true", help="print JSON (keys: clips, groups, body, errors); exit 2 "
                    "when no clip loads (clips empty, errors filled)")
-    p.set_defaults(func=run)
 
 
 def collect(args: argparse.Namespace) -> dict:
     import numpy as np
 
-    from mgcore.physics.body import GRAVITY_M_S2, body_table, build_body, compute_momentum, estimate_stature_m
+    from mgcore.physics.body import GRAVITY_M_S2, body_table, build_body, estimate_stature_m
 
-    result = load(args, quiet=True, allow_empty=True)
+    pipe = load(args, quiet=True, allow_empty=True)
+    result = pipe.result
     if not result.groups and not args.json:
         for e in result.errors:
             print(f"skipped {e.message}", file=sys.stderr)
@@ -32,8 +33,7 @@ def collect(args: argparse.Namespace) -> dict:
         raise CLIError(f"{result.root}: no loadable BVH clip{bad}")
     clips, groups, bodies = [], [], []
     for g in result.groups:
-        body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
-        mom = compute_momentum(g, body)
+        body, mom = pipe.body(g), pipe.momentum(g)
         # Each clip's stature from its own file's bones (clips of another subject are retargeted in the group).
         statures = {}
         for s in np.unique(g.skeleton_set).tolist():

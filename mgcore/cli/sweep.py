@@ -13,22 +13,22 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mgcore.cli.common import CLIError, add_data_args, choose_group, load
+from mgcore.cli.common import CLIError, load
+from mgcore.cli.options import add_command
 
 SWEEP_OUTPUTS = ("results.csv", "fronts.csv", "table.md", "summary.md", "info.json", "*.png")
 
 
 def register(sub) -> None:
-    p = sub.add_parser("sweep", help="reproduce the report's threshold sweep and compare its metrics fairly: CSV, "
-                       "fronts, charts, table and verdicts",
-                       description="Sweep the point-cloud, momentum and hybrid thresholds (default: the report's "
-                       "grids, 1,110 graphs) and the fair comparison's fine grids per metric (point cloud, momentum, "
-                       "hybrid, force) with a random filter of equal strength as the control; measure every graph "
-                       "and its walks (transition distance, transitions per second, foot skate); write results.csv, "
-                       "fronts.csv, PNG charts (the report's Figures 4-7, 9, 10, the density analysis, the fronts), "
-                       "table.md and summary.md (which metric is better at equal coverage, with 95 % bootstrap "
-                       "intervals, and the report's claims judged on its own statistics).")
-    add_data_args(p)
+    p = add_command(sub, "sweep", help="reproduce the report's threshold sweep and compare its metrics fairly: CSV, "
+                    "fronts, charts, table and verdicts",
+                    options=("data", "database-inputs"), run=run, description="""
+        Sweep the point-cloud, momentum and hybrid thresholds (default: the report's grids, 1,110 graphs) and
+        the fair comparison's fine grids per metric (point cloud, momentum, hybrid, force) with a random filter
+        of equal strength as the control; measure every graph and its walks (transition distance, transitions
+        per second, foot skate); write results.csv, fronts.csv, PNG charts (the report's Figures 4-7, 9, 10, the
+        density analysis, the fronts), table.md and summary.md (which metric is better at equal coverage, with
+        95 % bootstrap intervals, and the report's claims judged on its own statistics).""")
     p.add_argument("--out", required=True, metavar="OUTDIR", help="folder for results.csv, charts, table.md, "
                    "summary.md and info.json (created if missing)")
     p.add_argument("--seconds", type=float, default=60.0, help="length of each walk in seconds (default 60)")
@@ -67,12 +67,8 @@ def register(sub) -> None:
                    "{start, stop, step} tables); flags override it")
     p.add_argument("--no-charts", action="store_true", help="skip the PNG charts")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    from mgcore.cli.build import add_db_args
-
-    add_db_args(p, memory=False)  # --window, --weights, --cache: the same database `mg graph` uses
     p.add_argument("--no-cache", action="store_true",
                    help="build the distance database here instead of using the cache (for timing the whole sweep)")
-    p.set_defaults(func=run)
 
 
 def grid_from_args(args: argparse.Namespace):
@@ -95,8 +91,7 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from mgcore.physics.body import build_body, compute_momentum
-    from mgcore.study.sweep import group_database, run_sweep
+    from mgcore.study.sweep import run_sweep, timed_stages
     from mgcore.study.writeup import analyse, write_outputs
 
     t_start = time.perf_counter()
@@ -124,34 +119,25 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, SWEEP_OUTPUTS, force=args.force, option="--out")
 
     t0 = time.perf_counter()
-    result = load(args)
-    group = choose_group(result, args.group)
-    t1 = time.perf_counter()
-    body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
-    momentum = compute_momentum(group, body)
-    t2 = time.perf_counter()
-    from mgcore.cli.build import params_from_args
-
-    try:
-        db = group_database(group, body, momentum, params=params_from_args(args), cache_dir=args.cache,
-                            use_cache=not args.no_cache)
-    except ValueError as exc:
-        raise CLIError(str(exc)) from None
-    t3 = time.perf_counter()
+    pipe = load(args)
+    load_s = time.perf_counter() - t0
+    group, db, stage_s = timed_stages(pipe, args.group)
+    stage_s["load_s"] += load_s
 
     seeds = list(range(args.seed, args.seed + args.walks))
     progress, finish = _progress(len(grid), quiet=args.no_progress)  # the total grows to the fine grids' graphs
     try:
         res = run_sweep(db, group, grid, seconds=args.seconds, seeds=seeds, policy=args.policy, progress=progress,
                         min_transition_s=args.min_transition, fine=fine, skate=not args.no_skate,
-                        control_seed=args.control_seed, candidates=args.candidates, body=body, momentum=momentum,
+                        control_seed=args.control_seed, candidates=args.candidates, body=pipe.body(group),
+                        momentum=pipe.momentum(group),
                         eval_walks=args.eval_walks)
     except ValueError as exc:
         raise CLIError(str(exc)) from None
     finally:
         finish()
     res.info["path"] = str(Path(args.dir).resolve()) if args.dir else "built-in data set"
-    res.timings = {"load_s": t1 - t0, "momentum_s": t2 - t1, "database_s": t3 - t2, **res.timings}
+    res.timings = {**stage_s, **res.timings}
     t4 = time.perf_counter()
     an = analyse(res)
     res.timings["statistics_s"] = time.perf_counter() - t4
