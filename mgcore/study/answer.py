@@ -58,15 +58,7 @@ SHORT = {"walk_mean_D": "mean D", "foot_skate_m_s": "foot skate", "com_dv_ratio"
 
 def short(st: Study | None, a: str, b: str, metric: str, robust: bool) -> str:
     """'lower −29 %', 'inconclusive (MDE 36 %)', 'mixed 12↓2↑', '—'."""
-    c = st.get(a, b, metric, robust=robust) if st is not None else None
-    if c is None or c.summary.n == 0:
-        return "—"
-    s = c.summary
-    if s.kind == INCONCLUSIVE_KIND:
-        return f"inconclusive (MDE {_pct(s.median_mde)})"
-    if s.kind == "mixed":
-        return f"mixed {s.counts['lower']}↓{s.counts['higher']}↑"
-    return f"**{s.kind}** {100 * s.median_effect:+.0f} %"
+    return _short_pair(st.get(a, b, metric, robust=robust) if st is not None else None)
 
 
 def compact_lines(studies: dict[str, Study | None], a: str, b: str, metrics=tuple(STUDY_METRICS)) -> list[str]:
@@ -76,6 +68,33 @@ def compact_lines(studies: dict[str, Study | None], a: str, b: str, metrics=tupl
         cells = [f"{short(st, a, b, m, False)} · {short(st, a, b, m, True)}" for m in metrics]
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
     return lines
+
+
+def held_out_lines(studies: dict[str, Study | None], metrics=tuple(STUDY_METRICS)) -> list[str]:
+    """Hybrid against point cloud with each front's thresholds chosen on the even clips' graphs and scored on the odd
+    clips' graphs (mgcore.study.power.held_out_clips): one row per data set."""
+    lines = ["| data set | " + " | ".join(SHORT[m] for m in metrics) + " |", "|---|" + "---|" * len(metrics)]
+    for n, st in studies.items():
+        ho = st.evaluation.held_out if st is not None else None
+        if ho is None:
+            continue
+        cells = []
+        for m in metrics:
+            c, r = ho.comparisons.get(m), ho.robust.get(m)
+            cells.append(f"{_short_pair(c)} · {_short_pair(r)}")
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _short_pair(c) -> str:
+    if c is None or c.summary.n == 0:
+        return "—"
+    s = c.summary
+    if s.kind == INCONCLUSIVE_KIND:
+        return f"inconclusive (MDE {_pct(s.median_mde)})"
+    if s.kind == "mixed":
+        return f"mixed {s.counts['lower']}↓{s.counts['higher']}↑"
+    return f"**{s.kind}** {100 * s.median_effect:+.0f} %"
 
 
 def calibration_lines(studies: dict[str, Study | None], metrics=tuple(STUDY_METRICS)) -> list[str]:

@@ -97,6 +97,8 @@ class Evaluation:
     fronts: dict
     seeds: list
     seconds: float = 0.0
+    held_out: object = None  # HeldOut: thresholds chosen on half of the clips, scored on the other half
+    held_out_seconds: float = 0.0
 
     def samples(self, arm: str, metric: str) -> np.ndarray:
         """`[L, n]` per-walk values of the arm's front graph at each level (NaN rows where there is none)."""
@@ -297,3 +299,101 @@ def verdict_words(v: Verdict) -> str:
 __all__ = ["AA_PAIRS", "EVAL_WALKS", "EXTRA_CONTROL_SEEDS", "HIGHER", "INJECTED", "LOWER", "PAIRS", "STUDY_METRICS",
            "Calibration", "Evaluation", "PairResult", "Study", "calibrate", "compare", "evaluate_fronts", "front_rows",
            "study"]
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Held-out clips: thresholds chosen on half of the clips' graphs, scored on the other half
+
+HELD_OUT_ARMS = ("pointcloud", "hybrid")
+
+
+def half_database(db, group, half: int):
+    """A database view holding only the candidates between clips of one half (clip index % 2 == half), both kinds;
+    mgcore.synthesis.graph.build_graph reads only `window` and `candidates`."""
+    from dataclasses import fields
+    from types import SimpleNamespace
+
+    clip = np.asarray(group.clip_index)
+    cands = {}
+    for kind, table in db.candidates.items():
+        a, b = np.asarray(table.a), np.asarray(table.b)
+        sel = (clip[a] % 2 == half) & (clip[b] % 2 == half)
+        cands[kind] = type(table)(**{f.name: np.asarray(getattr(table, f.name))[sel] for f in fields(table)})
+    return SimpleNamespace(window=db.window, candidates=cands)
+
+
+@dataclass
+class HeldOut:
+    """Per arm, the thresholds each level's front picked on half 0 of the clips (`picked[arm] [L]` spec indices), and
+    the comparisons of those thresholds' graphs on half 1, scored on the common evaluation walks (`comparisons`:
+    metric → PairResult, walks only; `robust`: with the full data's realization variance)."""
+
+    levels: np.ndarray
+    picked: dict
+    comparisons: dict
+    robust: dict
+    graphs: int
+
+
+def held_out_clips(t: dict, specs, build_half, walk, metrics, n_walks: int = EVAL_WALKS, seed0: int = EVAL_SEED0,
+                   select_seeds=range(10), levels=LEVELS, arms=HELD_OUT_ARMS, realization=None,
+                   frames_fraction: tuple[float, float] = (0.5, 0.5)) -> HeldOut:
+    """Choose each arm's front thresholds on the graphs of half 0 of the clips (selection walks, coverage of that
+    half's frames) and score the same thresholds' graphs on half 1 (common evaluation walks): `build_half(spec,
+    half) -> graph`, `walk(graph, seeds) -> WalkParts`; `realization`: metric → variance added in `robust`."""
+    levels = np.asarray(levels, float)
+    picked, n_graphs = {}, 0
+    seeds = list(range(seed0, seed0 + int(n_walks)))
+    values = {}
+    for arm in arms:
+        rows = np.flatnonzero((t["mode"] == arm) & np.isin(t["grid"], ("report", "fine")))
+        cov = np.full(rows.size, np.nan)
+        val = {m: np.full(rows.size, np.nan) for m in metrics}
+        for i, r in enumerate(rows):  # the arm's graphs on half 0: one build and a few walks each
+            g = build_half(specs[r], 0)
+            n_graphs += 1
+            if g.is_empty:
+                continue
+            cov[i] = g.stats()["coverage"] / frames_fraction[0]
+            wp = walk(g, list(select_seeds))
+            per = {"walk_mean_D": _pooled(wp.d_sum, wp.n_trans), "foot_skate_m_s":
+                   _pooled(wp.skate_sum, wp.frames) if wp.skate_sum is not None else np.nan}
+            for m in metrics:
+                val[m][i] = per[m] if m in per else _pooled(wp.outcome_sums[m], wp.n_trans) \
+                    if wp.outcome_sums and m in wp.outcome_sums else np.nan
+        for m in metrics:
+            sub = {"coverage": cov, m: val[m]}
+            fr = front_rows(sub, np.arange(rows.size), m, levels)
+            picked[(arm, m)] = np.where(fr >= 0, rows[np.maximum(fr, 0)], -1)
+    cache: dict = {}
+    for (arm, m), rows_picked in picked.items():
+        out = np.full((levels.size, len(seeds)), np.nan)
+        for li, r in enumerate(rows_picked):
+            if r < 0:
+                continue
+            if r not in cache:
+                g = build_half(specs[r], 1)
+                n_graphs += 1
+                cache[r] = None if g.is_empty else walk(g, seeds)
+            wp = cache[r]
+            if wp is None:
+                continue
+            per = {"walk_mean_D": wp.walk_mean_D, "foot_skate_m_s": wp.foot_skate}
+            v = per[m] if m in per else wp.outcome(m)
+            if v is not None:
+                out[li] = v
+        values[(arm, m)] = out
+    comps, robust = {}, {}
+    a, b = arms[1], arms[0]
+    for m in metrics:
+        sa, sb = values[(a, m)], values[(b, m)]
+        ok = np.isfinite(sa).any(axis=1) & np.isfinite(sb).any(axis=1)
+        for store, extra in ((comps, 0.0), (robust, 2.0 * (realization or {}).get(m, 0.0))):
+            vs = level_verdicts(sa[ok], sb[ok], extra_var=extra) if ok.any() else []
+            store[m] = PairResult(a, b, m, levels[ok], vs, summarize_levels(vs))
+    return HeldOut(levels, {k: v.tolist() for k, v in picked.items()}, comps, robust, n_graphs)
+
+
+def _pooled(num: np.ndarray, den: np.ndarray) -> float:
+    d = float(np.sum(den))
+    return float(np.sum(num)) / d if d > 0 else math.nan

@@ -656,8 +656,8 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
               policy: str = "uniform", progress: Callable[[int, int], None] | None = None,
               min_transition_s: float = 1.0, fine: FineGrids | None = None, control: bool = True,
               skate: bool = True, control_seed: int = 0, candidates: str = "minima", body=None,
-              momentum=None, eval_walks: int | None = None, extra_control_seeds: Sequence[int] | None = None
-              ) -> SweepResult:
+              momentum=None, eval_walks: int | None = None, extra_control_seeds: Sequence[int] | None = None,
+              held_out: bool = True) -> SweepResult:
     """Build every graph of `grid` (and of the fair comparison's `fine` grids and random control) from `db` (a
     GroupDatabase of `group`) and measure it; see the module docstring. Walks are `round(seconds · fps)` frames long,
     one per seed, as `mgcore.synthesis.walk.Walker(graph, seed, policy, min_transition_s)` plays them. `skate`: measure
@@ -666,7 +666,9 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
     `body`, `momentum`: the group's (mgcore.physics.body), for the transition outcomes (built here when None).
     With the fair comparison (`fine`), the study's power design runs too (mgcore.study.power): the random control
     again with `extra_control_seeds` (default power.EXTRA_CONTROL_SEEDS) for the A/A arms, and every arm's front
-    graphs scored on `eval_walks` (default power.EVAL_WALKS; 0: none) common evaluation walks (`result.evaluation`)."""
+    graphs scored on `eval_walks` (default power.EVAL_WALKS; 0: none) common evaluation walks (`result.evaluation`);
+    `held_out`: also point cloud's and hybrid's thresholds chosen on half of the clips' graphs and scored on the
+    other half (`result.evaluation.held_out`, mgcore.study.power.held_out_clips)."""
     if policy not in POLICIES:
         raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
     if candidates not in CANDIDATE_RULES:
@@ -702,7 +704,9 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
 
         # A kind's blends are all made once: with the threshold rule's hundreds of thousands of candidates that is
         # too much, and those graphs get no foot skate (NaN).
-        tables = {kind: SkateTables(group, db.window, db.candidates[kind], body=body, momentum=momentum)
+        # (the threshold rule's candidate tables are too large for the transition outcomes: skate only)
+        tables = {kind: SkateTables(group, db.window, db.candidates[kind], body=body, momentum=momentum,
+                                    outcomes=candidates == "minima")
                   for kind in ("pointcloud", "momentum") if 0 < len(db.candidates[kind]) <= SKATE_MAX_CANDIDATES}
     t_prep = time.perf_counter() - t_prep
     t_graph = t_walk = 0.0
@@ -744,6 +748,19 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
         evaluation = power.evaluate_fronts(t, build, walk, arms, metrics, n_walks=eval_walks,
                                            progress=None if progress is None else
                                            lambda i, m: progress(n + i, n + m))
+        if n_clips >= 2 and held_out:
+            halves = {h: power.half_database(db, group, h) for h in (0, 1)}
+            clip = np.asarray(group.clip_index)
+            frac = tuple(float(np.mean(clip % 2 == h)) for h in (0, 1))
+
+            def build_half(spec, half):
+                return build_spec_graph(halves[half], group, spec, control_seed)
+
+            t_h = time.perf_counter()
+            evaluation.held_out = power.held_out_clips(
+                t, specs, build_half, walk, metrics, n_walks=eval_walks, select_seeds=seeds,
+                realization={m: power.realization_var(evaluation, m) for m in metrics}, frames_fraction=frac)
+            evaluation.held_out_seconds = time.perf_counter() - t_h
     if skate:
         with np.errstate(invalid="ignore", divide="ignore"):
             bl = blend.sum(axis=1)
@@ -773,6 +790,8 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
     timings = {"prepare_s": t_prep, "graphs_s": t_graph, "walks_s": t_walk}
     if evaluation is not None:
         timings["power_s"] = evaluation.seconds
+        if evaluation.held_out is not None:
+            timings["held_out_s"] = evaluation.held_out_seconds
         info["power"] = {"eval_walks": int(eval_walks), "eval_seeds": [evaluation.seeds[0], evaluation.seeds[-1]],
                          "graphs": int(evaluation.rows.size), "extra_control_seeds": [int(v) for v in
                                                                                    extra_control_seeds]}

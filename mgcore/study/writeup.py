@@ -491,7 +491,11 @@ def _power_json(st) -> dict | None:
     if st is None:
         return None
     cal = st.calibration
-    return {"comparisons": [c.to_dict() for c in st.comparisons], "robust": [c.to_dict() for c in st.robust],
+    ho = st.evaluation.held_out
+    return {"held_out_clips": None if ho is None else {"graphs": ho.graphs, **{
+                f"{m}{'_robust' if rob else ''}": c.to_dict() for rob, d in ((False, ho.comparisons), (True, ho.robust))
+                for m, c in d.items()}},
+            "comparisons": [c.to_dict() for c in st.comparisons], "robust": [c.to_dict() for c in st.robust],
             "calibration": {"aa": cal.aa, "injected": cal.injected, "aa_random": cal.aa_random, "mde": cal.mde,
                             "mde_robust": cal.mde_robust, "realization_sd": cal.realization_sd}}
 
@@ -513,14 +517,16 @@ NEAR_IDENTICAL_D = 1e-6  # m²: a candidate this close is two (nearly) identical
 
 def run_dataset(path: Path, fps: float = 30.0, seconds: float = 60.0, seeds=tuple(range(10)), progress=None,
                 fine=True, candidates: str = "minima", grid=None, momentum_pairing: str = "corresponding",
-                min_transition_s: float = 1.0) -> SweepResult:
-    """The default sweep of `mg sweep` on one data set (database built here, so the time includes it)."""
+                min_transition_s: float = 1.0, eval_walks: int | None = None) -> SweepResult:
+    """The default sweep of `mg sweep` on one data set (database built here, so the time includes it);
+    `eval_walks` as run_sweep's (None: the default power design, 0: none)."""
     from mgcore.study.sweep import REPORT_GRID, FineGrids, prepare, run_sweep
 
     t0 = time.perf_counter()
     group, db, tm = prepare(path, fps=fps, momentum_pairing=momentum_pairing)
     res = run_sweep(db, group, grid or REPORT_GRID, seconds=seconds, seeds=seeds, progress=progress,
-                    fine=FineGrids() if fine else None, candidates=candidates, min_transition_s=min_transition_s)
+                    fine=FineGrids() if fine else None, candidates=candidates, min_transition_s=min_transition_s,
+                    eval_walks=eval_walks)
     try:
         res.info["path"] = os.path.relpath(path)  # docs name paths from the project root, not this machine's
     except ValueError:  # another drive (Windows)
@@ -925,7 +931,14 @@ def answer_page(analyses: dict[str, Analysis], figure: str | None, cleanup: dict
                 minutes: float | None = None) -> str:
     """docs/experiment.md: the answer per data set first (three-way verdicts with their MDE), the calibration, the
     figure; the report-by-report claims and per-grid detail live in DETAILS."""
-    from mgcore.study.answer import METHOD_LINES, answer_lines, calibration_lines, compact_lines, headline
+    from mgcore.study.answer import (
+        METHOD_LINES,
+        answer_lines,
+        calibration_lines,
+        compact_lines,
+        headline,
+        held_out_lines,
+    )
 
     studies = {n: an.power for n, an in analyses.items()}
     took = f" ({minutes:.0f} min on this machine's 2 shared cores)" if minutes else ""
@@ -939,6 +952,11 @@ def answer_page(analyses: dict[str, Analysis], figure: str | None, cleanup: dict
               "coverage levels, after Holm; −: lower, better):", "", *compact_lines(studies, "hybrid", "pointcloud"),
               "", "Hybrid against the random control (a random filter keeping as many point-cloud candidates):", "",
               *compact_lines(studies, "hybrid", "random"), ""]
+    ho = held_out_lines(studies)
+    if len(ho) > 2:
+        lines += ["Held-out clips: hybrid against point cloud with each front's thresholds chosen on the graphs of "
+                  "half of the clips (even ones) and scored on the graphs of the other half (same thresholds, odd "
+                  "clips, common evaluation walks):", "", *ho, ""]
     if figure:
         lines += [f"![hybrid against point cloud and against the random control, per coverage level]({figure})", "",
                   "Change of the mean transition distance per coverage level, 95 % intervals on the walks (orange) "
@@ -1014,8 +1032,9 @@ def main(argv: list[str] | None = None) -> int:
         if not path.is_dir():
             continue
         print(f"sweeping {path}: endpoints pairing, no minimum time between transitions …", file=sys.stderr)
-        variants[f"{name}, endpoints pairing"] = analyse(run_dataset(path, momentum_pairing="endpoints"))
-        variants[f"{name}, no minimum time"] = analyse(run_dataset(path, min_transition_s=0.0))
+        variants[f"{name}, endpoints pairing"] = analyse(run_dataset(path, momentum_pairing="endpoints",
+                                                                     eval_walks=0))
+        variants[f"{name}, no minimum time"] = analyse(run_dataset(path, min_transition_s=0.0, eval_walks=0))
     text = experiment_markdown(analyses, figures, models, "", variants)
     atomic_write(docs / DETAILS, lambda f: f.write(text))
     from mgcore.study.charts import write_answer_chart

@@ -54,3 +54,19 @@ def test_an_injected_20_percent_reduction_comes_out_lower(small_sweep):
     assert c is not None and len(c.verdicts) == c.levels.size > 0
     r = st.get("hybrid", "pointcloud", "walk_mean_D", robust=True)
     assert all(rv.mde >= cv.mde - 1e-12 for rv, cv in zip(r.verdicts, c.verdicts, strict=True))
+
+
+def test_held_out_clips_pick_thresholds_on_one_half_and_score_them_on_the_other(small_sweep, builtin_db):
+    group, db = builtin_db
+    clip = np.asarray(group.clip_index)
+    for h in (0, 1):
+        half = power.half_database(db, group, h)
+        for table in half.candidates.values():
+            assert np.all(clip[np.asarray(table.a)] % 2 == h) and np.all(clip[np.asarray(table.b)] % 2 == h)
+    ho = small_sweep.evaluation.held_out
+    assert ho is not None and ho.graphs > 0
+    c = ho.comparisons["walk_mean_D"]
+    assert c.a == "hybrid" and c.b == "pointcloud" and len(c.verdicts) == c.levels.size > 0
+    picked = ho.picked[("hybrid", "walk_mean_D")]
+    t = small_sweep.table
+    assert all(p < 0 or (t["mode"][p] == "hybrid" and t["grid"][p] in ("report", "fine")) for p in picked)

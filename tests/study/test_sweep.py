@@ -510,10 +510,11 @@ def test_cli_sweep_writes_every_output(shared_bvh, tmp_path, capsys):
     out = tmp_path / "out"
     rc = main(["sweep", str(shared_bvh / "games105"), "--out", str(out), "--pc", "0.006,0.03", "--lin", "20,100",
                "--ang", "3:15:12", "--seconds", "10", "--walks", "4", "--fine", "4,3,2,3", "--no-cache",
-               "--no-progress"])
+               "--no-progress", "--eval-walks", "40"])
     assert rc == 0
     text = capsys.readouterr().out
     assert "graphs (pointcloud 2, momentum 4, hybrid 8, fair comparison" in text and "wrote" in text
+    assert "calibration (A/A no difference / injected 0.8× lower / MDE)" in text
     t = read_csv(out / "results.csv")
     assert list(t["grid"]).count("report") == 14 and "control" in set(t["grid"])
     assert {"pointcloud", "momentum", "hybrid", "force", "random"} <= set(t["mode"])
@@ -543,17 +544,20 @@ def test_cli_sweep_writes_every_output(shared_bvh, tmp_path, capsys):
         img = matplotlib.image.imread(p)
         assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
     summary = (out / "summary.md").read_text()
-    for key in ("## The fair comparison: fronts at equal coverage", "**Mean walk transition D, at equal coverage:**",
+    for key in ("## The answer with power", "### Calibration", "injected 0.8×",
+                "## Fronts with bootstrap intervals", "**Mean walk transition D, at equal coverage:**",
                 "**Foot skate, at equal coverage:**", "hybrid vs pointcloud", "hybrid vs random", "force vs pointcloud",
                 "## The report's claims", "## Why the density falls", "## Graph model", "fronts.png"):
         assert key in summary
     claims = summary.split("## The report's claims")[1].split("## Graph model")[0]
     assert claims.count("**holds**") + claims.count("**does not hold**") + claims.count("**partly holds**") \
-        + claims.count("**not measurable**") == len(evaluate_claims(t))
+        + claims.count("**not measurable**") + claims.count("**inconclusive**") \
+        + claims.count("**true by construction**") == len(evaluate_claims(t))
     assert "| 0.006 | 20 | 3 |" in (out / "table.md").read_text()
     info = json.loads((out / "info.json").read_text())
     assert info["timings"]["total_s"] > 0 and len(info["claims"]) == len(evaluate_claims(t))
     assert info["info"]["momentum_pairing"] == "corresponding" and info["fair"]
+    assert info["info"]["power"]["eval_walks"] == 40 and info["power"]["calibration"]["aa"]
     # a second run replaces the folder as a whole
     rc = main(["sweep", str(shared_bvh / "games105"), "--out", str(out), "--pc", "0.03", "--lin", "100", "--ang", "15",
                "--seconds", "5", "--walks", "1", "--no-fair", "--no-charts", "--no-cache", "--no-progress",
@@ -614,3 +618,11 @@ def test_experiment_markdown_states_the_answer_with_intervals(g105):
                 "games105: no verdict changes", "## The report's claims at a glance", "## Graph model", "landed: all"):
         assert key in text
     assert "[" in text.split("## The report's numbers against mg's")[1]  # intervals beside the report's numbers
+    from mgcore.study.writeup import REGENERATE, answer_page
+
+    page = answer_page({"games105": an}, "figures/answer.png")
+    head = page.split("## The study's calibration")[0]
+    for key in (REGENERATE, "## The answer, per data set", "- **games105**: hybrid vs point cloud",
+                "| data set | mean D | foot skate |", "figures/answer.png"):
+        assert key in head
+    assert "## The study's calibration" in page and "| games105 | mean walk transition D |" in page
