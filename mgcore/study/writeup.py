@@ -657,12 +657,14 @@ def experiment_markdown(analyses: dict[str, Analysis], figures: dict[str, dict[s
     lines += ["", report_density_note(results), ""]
     lines += ["", "Compute time of each data set's whole sweep, database build included (2 shared cores, under load; "
               "the `mg sweep` command is timed in benchmarks.md):", "",
-              "| data set | graphs | load | momentum | database | prepare (skate tables) | graphs | walks | total |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| data set | graphs | load | momentum | database | prepare (skate and outcome tables) | graphs | walks "
+              "| power (evaluation walks) | held-out clips | total |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, r in results.items():
         tm = r.timings
         lines.append(f"| {n} | {len(r)} | " + " | ".join(f"{tm.get(k, math.nan):.2f} s" for k in
-                     ("load_s", "momentum_s", "database_s", "prepare_s", "graphs_s", "walks_s", "total_s")) + " |")
+                     ("load_s", "momentum_s", "database_s", "prepare_s", "graphs_s", "walks_s", "power_s",
+                      "held_out_s", "total_s")) + " |")
     lines.append("")
     for n, an in analyses.items():
         r = an.result
@@ -963,6 +965,14 @@ def answer_page(analyses: dict[str, Analysis], figure: str | None, cleanup: dict
                   "and robust to the graph realization (blue); grey: the ±10 % equivalence band; dotted red: the "
                   "report's claimed −19…−20 %.", ""]
     lines += ["## The study's calibration", "", *calibration_lines(studies), "", *METHOD_LINES, ""]
+    times = []
+    for n, an in analyses.items():
+        tm = an.result.timings
+        power_s = tm.get("power_s", 0.0) + tm.get("held_out_s", 0.0)
+        times.append(f"{n} {tm.get('total_s', math.nan):.0f} s (of which the power design — the random control's "
+                     f"two extra seeds' graphs aside — {power_s:.0f} s)")
+    lines += ["Each data set's whole sweep, database build included, on the shared 2-core machine under load: "
+              + "; ".join(times) + ". The extra control seeds add 2 × 1,280 graphs to the sweep's loop.", ""]
     lines += ["## Every comparison", "", "Cells: verdict at the coverage levels compared, median change of the first "
               "against the second (negative: lower, better) and the median minimum detectable effect.", "",
               *answer_lines(studies), ""]
