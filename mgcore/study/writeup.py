@@ -886,17 +886,15 @@ DETAILS = "experiment-details.md"
 def cleanup_numbers(path: Path, seeds=range(5), seconds: float = 60.0) -> dict:
     """Foot skate (m/s, fixed floor) of the source clips raw and cleaned, and of `seeds` walks of the default graph
     raw and cleaned (means over the walks)."""
-    from mgcore.motion.dataset import load_motions
+    from mgcore import pipeline
     from mgcore.physics import footskate, quality
-    from mgcore.physics.body import build_body, compute_momentum
-    from mgcore.study.sweep import group_database
     from mgcore.synthesis.graph import build_graph
     from mgcore.synthesis.walk import Walker
 
-    g = load_motions(path, fps=30).select_group(None)
-    body = build_body(g.skeleton)
-    mom = compute_momentum(g, body)
-    graph = build_graph(group_database(g, body, mom, use_cache=False), g)
+    pipe = pipeline.open(path, fps=30.0, use_cache=False)
+    g = pipe.group()
+    body, mom = pipe.body(g), pipe.momentum(g)
+    graph = build_graph(pipe.database(g), g)
     ref = quality.source_reference(g, body, momentum=mom)
     floors = np.asarray(ref.clip_floor_m)
     fq = quality.frame_quality(footskate.clean_clips(g), g.skeleton, g.dt_s, g.clip_ranges, floor_m=floors)
