@@ -43,9 +43,11 @@ class SessionOptions:
     trim: str = "auto"              # mgcore.motion.dataset.load_motions' trim, root_offset and group_by
     root_offset: str = "replace"
     group_by: str = "names"
+    filter_hz: float | str = 6.0    # load_motions' low-pass of what the physics differentiates (0 = off)
 
     def load_options(self) -> dict:
-        return {"trim": self.trim, "root_offset": self.root_offset, "group_by": self.group_by}
+        return {"trim": self.trim, "root_offset": self.root_offset, "group_by": self.group_by,
+                "filter_hz": self.filter_hz}
 
 @dataclass
 class LoadedData:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
-SHARED_BVH = PROJECT_ROOT.parent / "shared" / "data" / "bvh"
+# $MG_SHARED_BVH points a worktree that has no ../shared beside it at the shared clips.
+SHARED_BVH = Path(os.environ.get("MG_SHARED_BVH") or PROJECT_ROOT.parent / "shared" / "data" / "bvh")
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 
 

@@ -54,7 +54,8 @@ def params_from_args(args: argparse.Namespace):
         from mgcore.base.validate import check_budget
 
         args.max_memory = check_budget(args.max_memory, "--max-memory")
-    load = {name: getattr(args, name) for name in ("trim", "root_offset", "group_by") if hasattr(args, name)}
+    load = {name: getattr(args, name) for name in ("trim", "root_offset", "group_by", "filter_hz")
+            if hasattr(args, name)}
     return DatabaseParams(fps=args.fps, scale=args.scale, window=args.window, weights=args.weights,
                           body_table=args.body, mass_kg=args.mass,
                           max_memory_bytes=getattr(args, "max_memory", 2e9),

@@ -11,6 +11,8 @@ from mgcore.base import validate
 from mgcore.base.resources import default_data_dir
 from mgcore.database import tiling
 
+DEFAULT_FILTER_HZ = 6.0  # mgcore.motion.filtering.DEFAULT_CUTOFF_HZ (not imported: `mg --help` stays light)
+
 # The built-in synthetic data set (`mg synth` writes it; see assets/README.md), shipped in the wheel as mg_data.
 DEFAULT_DATA_DIR = default_data_dir()
 
@@ -47,10 +49,24 @@ def add_data_args(parser: argparse.ArgumentParser, *, optional_dir: bool = True)
     parser.add_argument("--group-by", choices=("names", "skeleton"), default="names",
                         help="names (default): one group per joint names and tree, other subjects' bone lengths "
                         "retargeted onto the group skeleton; skeleton: one group per bone-length set")
+    parser.add_argument("--filter-hz", type=filter_hz_arg, default=DEFAULT_FILTER_HZ, metavar="HZ",
+                        help="zero-lag Butterworth low-pass (Hz) of what momenta, forces and torques differentiate, "
+                        "per clip at its native rate (METHOD.md §11; default 6, the gait standard); auto: Winter's "
+                        "residual analysis per clip; 0: off (the raw capture)")
     if "--force" not in parser._option_string_actions:
         parser.add_argument("--force", action="store_true",
                             help="accept a --scale that makes an implausible person, and overwrite outputs of "
                             "another kind")
+
+
+def filter_hz_arg(text: str) -> float | str:
+    """argparse type of --filter-hz: a cutoff in Hz >= 0 or "auto" (mgcore.motion.filtering.check_filter_hz)."""
+    from mgcore.motion.filtering import check_filter_hz
+
+    try:
+        return check_filter_hz(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--filter-hz ")) from None
 
 
 def data_dir(args: argparse.Namespace) -> Path:
@@ -75,7 +91,8 @@ def load(args: argparse.Namespace, *, quiet: bool = False, allow_empty: bool = F
     try:
         result = load_motions(path, fps=args.fps, scale=args.scale, trim=getattr(args, "trim", "auto"),
                               root_offset=getattr(args, "root_offset", "replace"),
-                              group_by=getattr(args, "group_by", "names"))
+                              group_by=getattr(args, "group_by", "names"),
+                              filter_hz=getattr(args, "filter_hz", DEFAULT_FILTER_HZ))
     except (BVHError, ValueError) as exc:
         raise CLIError(str(exc)) from None
     if not quiet:

@@ -67,8 +67,10 @@ def check_control_args(args) -> None:
 
 def load_options(args: argparse.Namespace) -> dict:
     """The loading options of add_data_args that a session passes to mgcore.motion.dataset.load_motions."""
+    from mgcore.cli.common import DEFAULT_FILTER_HZ
+
     return {"trim": getattr(args, "trim", "auto"), "root_offset": getattr(args, "root_offset", "replace"),
-            "group_by": getattr(args, "group_by", "names")}
+            "group_by": getattr(args, "group_by", "names"), "filter_hz": getattr(args, "filter_hz", DEFAULT_FILTER_HZ)}
 
 
 def run(args: argparse.Namespace) -> int:

@@ -100,8 +100,8 @@ def file_sha256(path: str | os.PathLike) -> str:
 
 
 # The modules whose code decides a database's numbers: a change to any of them invalidates the cache.
-_CODE_MODULES = ("bvh.py", "kinematics.py", "dataset.py", "trim.py", "retarget.py", "body.py", "distance.py",
-                 "tiling.py")
+_CODE_MODULES = ("motion/bvh.py", "motion/kinematics.py", "motion/dataset.py", "motion/trim.py", "motion/retarget.py",
+                 "motion/filtering.py", "physics/body.py", "database/distance.py", "database/tiling.py")
 _code_hash_memo: list[str] = []
 
 
@@ -109,7 +109,7 @@ def code_hash() -> str:
     """sha256 of the source of the modules that compute databases (loader, kinematics, body, kernel)."""
     if not _code_hash_memo:
         h = hashlib.sha256()
-        pkg = Path(__file__).resolve().parent
+        pkg = Path(__file__).resolve().parents[1]  # mgcore/: the modules live in its layer packages
         for name in _CODE_MODULES:
             try:
                 h.update(name.encode() + b"\0" + (pkg / name).read_bytes())

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from mgcore.base.validate import ValidationError, check_memory, format_bytes
-from mgcore.motion import retarget
+from mgcore.motion import filtering, retarget
 from mgcore.motion import trim as trimming
 from mgcore.motion.bvh import BVHError, BVHFile, Skeleton, find_bvh_files, read_bvh
 from mgcore.motion.kinematics import euler_to_quat, forward_kinematics, resample, rest_pose_positions
@@ -39,6 +39,7 @@ GROUP_BY_MODES = ("names", "skeleton")
 # Peak bytes per (frame, joint) while a group is assembled: the kept quaternions, positions and rotation matrices
 # (16 float64), their per-clip copies before concatenation (16) and resample/FK temporaries (~16).
 BYTES_PER_FRAME_JOINT = 48 * 8
+FILTERED_BYTES_PER_FRAME_JOINT = 32 * 8  # the low-passed copies (mgcore.motion.filtering) and their temporaries
 
 
 @dataclass
@@ -80,7 +81,12 @@ class MotionGroup:
     clip_offsets_m: np.ndarray | None = None  # [C, J, 3] each clip's own offsets (metres, group joint order)
     skeleton_set: np.ndarray | None = None  # [C] int64 bone-length set of each clip (0 = the group skeleton's)
     root_scale: np.ndarray | None = None  # [C] factor applied to each clip's root translation by the retargeting
-    load_options: dict = field(default_factory=dict)  # trim, root_offset, group_by: what else shaped the arrays
+    load_options: dict = field(default_factory=dict)  # trim, root_offset, group_by, filter_hz: what shaped the arrays
+    # What the physics differentiates (mgcore.motion.filtering): forward kinematics of the joint signals low-passed
+    # per clip at the native rate, then resampled. None when no clip is filtered (--filter-hz 0): use world_pos_m.
+    filtered_pos_m: np.ndarray | None = None  # [F, J, 3]
+    filtered_rot: np.ndarray | None = None  # [F, J, 3, 3]
+    filter_cutoff_hz: np.ndarray | None = None  # [C] cutoff each clip was filtered with (0: unfiltered)
 
     def __post_init__(self) -> None:
         c = len(self.clip_names)
@@ -94,6 +100,18 @@ class MotionGroup:
             self.skeleton_set = np.zeros(c, dtype=np.int64)
         if self.root_scale is None:
             self.root_scale = np.ones(c)
+        if self.filter_cutoff_hz is None:
+            self.filter_cutoff_hz = np.zeros(c)
+
+    @property
+    def derivative_pos_m(self) -> np.ndarray:
+        """[F, J, 3] the joint positions to differentiate: the low-passed ones where the clips were filtered."""
+        return self.world_pos_m if self.filtered_pos_m is None else self.filtered_pos_m
+
+    @property
+    def derivative_rot(self) -> np.ndarray:
+        """[F, J, 3, 3] the joint rotations to differentiate (low-passed where the clips were filtered)."""
+        return self.world_rot if self.filtered_rot is None else self.filtered_rot
 
     @property
     def dt_s(self) -> float:
@@ -181,6 +199,9 @@ class _Clip:
     warnings: list[str]
     trimmed: int = 0
     repaired: int = 0
+    filtered_root_m: np.ndarray | None = None  # [F, 3] low-passed at the native rate (None: unfiltered)
+    filtered_quat: np.ndarray | None = None  # [F, J, 4]
+    cutoff_hz: float = 0.0
 
     @property
     def fps(self) -> float:
@@ -276,6 +297,13 @@ def _trim(clip: _Clip) -> None:
     clip.warnings.append(f"{clip.bvh.path}: {plan.describe()} (converter artefacts; --trim none keeps them)")
 
 
+def _filter(clip: _Clip, filter_hz: float | str) -> None:
+    """Low-pass what the physics differentiates, at the clip's native rate, after trimming (mgcore.motion.filtering)."""
+    root, quat, cutoff = filtering.filter_clip(clip.root_pos_m, clip.local_quat, clip.fps, filter_hz)
+    if cutoff > 0:
+        clip.filtered_root_m, clip.filtered_quat, clip.cutoff_hz = root, quat, cutoff
+
+
 def _check_choice(value: str, name: str, choices: tuple[str, ...]) -> str:
     if value not in choices:
         raise ValueError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
@@ -284,6 +312,7 @@ def _check_choice(value: str, name: str, choices: tuple[str, ...]) -> str:
 
 def load_motions(path: str | os.PathLike, fps: float = 30.0, scale: float | None = None, *, trim: str = "auto",
                  root_offset: str = "replace", group_by: str = "names",
+                 filter_hz: float | str = filtering.DEFAULT_CUTOFF_HZ,
                  max_memory_bytes: float | None = None) -> LoadResult:
     """Load every BVH under `path` into skeleton groups at `fps` (0: keep native rates, which must agree per group).
 
@@ -294,13 +323,17 @@ def load_motions(path: str | os.PathLike, fps: float = 30.0, scale: float | None
         (OFFSET + channels).
     group_by: "names" (one group per joint names + tree; other bone lengths are retargeted onto the group
         skeleton) or "skeleton" (one group per bone-length set too, no retargeting).
+    filter_hz: low-pass cutoff (Hz) of what the physics differentiates, per clip at its native rate before
+        resampling (`mgcore.motion.filtering`; `MotionGroup.filtered_pos_m`); "auto": Winter's residual analysis per
+        clip; 0: off (the raw capture is differentiated).
     max_memory_bytes: refuse (ValueError naming --fps) when the resampled groups would need more; default: what
         mgcore.base.validate.check_memory allows (a share of the memory available now).
     """
     _check_choice(trim, "trim", TRIM_MODES)
     _check_choice(root_offset, "root_offset", ROOT_OFFSET_MODES)
     _check_choice(group_by, "group_by", GROUP_BY_MODES)
-    options = {"trim": trim, "root_offset": root_offset, "group_by": group_by}
+    filter_hz = filtering.check_filter_hz(filter_hz)
+    options = {"trim": trim, "root_offset": root_offset, "group_by": group_by, "filter_hz": filter_hz}
     root = Path(path)
     files = find_bvh_files(root)
     errors: list[LoadError] = []
@@ -314,6 +347,7 @@ def load_motions(path: str | os.PathLike, fps: float = 30.0, scale: float | None
             clip = _convert(bvh, name, scale, root_offset)
             if trim == "auto":
                 _trim(clip)
+            _filter(clip, filter_hz)
             clips.append(clip)
         except BVHError as exc:
             errors.append(LoadError(str(f), str(exc)))
@@ -337,7 +371,7 @@ def load_motions(path: str | os.PathLike, fps: float = 30.0, scale: float | None
                                  f"{sorted(rates)} fps; choose a working rate with --fps")
             group_fps = rates.pop()
         plans.append((gid, members, group_fps))
-    _check_size(root, plans, fps, max_memory_bytes)
+    _check_size(root, plans, fps, max_memory_bytes, filtered=any(c.cutoff_hz > 0 for c in clips))
     groups = [_assemble(gid, members, group_fps, options) for gid, members, group_fps in plans]
     return LoadResult(groups=groups, errors=errors, root=str(root),
                       options={"fps": fps, "scale": scale, **options})
@@ -350,7 +384,7 @@ def _resampled_frames(n_src: int, src_fps: float, dst_fps: float) -> int:
     return int(math.floor((n_src - 1) / src_fps * dst_fps + 1e-3)) + 1
 
 
-def _check_size(root: Path, plans, fps: float, max_memory_bytes: float | None) -> None:
+def _check_size(root: Path, plans, fps: float, max_memory_bytes: float | None, filtered: bool = False) -> None:
     """Refuse, before allocating, groups whose resampled arrays would not fit (`--fps 1e6` would need ~40 GB)."""
     frames = joints_frames = 0
     native = set()
@@ -360,7 +394,7 @@ def _check_size(root: Path, plans, fps: float, max_memory_bytes: float | None) -
             frames += n
             joints_frames += n * c.bvh.skeleton.n_joints
             native.add(round(c.fps, 3))
-    need = float(joints_frames) * BYTES_PER_FRAME_JOINT
+    need = float(joints_frames) * (BYTES_PER_FRAME_JOINT + (FILTERED_BYTES_PER_FRAME_JOINT if filtered else 0))
     what = (f"{root}: resampling {sum(len(m) for _, m, _ in plans)} clips to {fps:g} fps ({frames:,} frames)"
             if fps else f"{root}: {frames:,} frames")
     hint = f"lower --fps (the clips are {', '.join(f'{r:g}' for r in sorted(native))} fps; 30 is the default)"
@@ -379,6 +413,8 @@ def _in_order(clip: _Clip, first: _Clip) -> np.ndarray:
 
 def _assemble(gid: int, clips: list[_Clip], fps: float, options: dict) -> MotionGroup:
     roots, quats, positions, rotations, ranges, heights, scales = [], [], [], [], [], [], []
+    filtered = any(c.cutoff_hz > 0 for c in clips)
+    f_positions, f_rotations = [], []
     start = 0
     first = clips[0]
     sk0 = first.bvh.skeleton
@@ -395,6 +431,17 @@ def _assemble(gid: int, clips: list[_Clip], fps: float, options: dict) -> Motion
             root_m, factor = retarget.retarget_root(clip.root_pos_m, parents, own_offsets[c], group_offsets)
         root, quat = resample(root_m, clip.local_quat[:, perm], clip.fps, fps)
         pos, rot = forward_kinematics(parents, group_offsets, quat, root)
+        if clip.cutoff_hz > 0:  # what the physics differentiates: the low-passed signals, retargeted alike
+            f_root = clip.filtered_root_m
+            if sets[c] != sets[0]:
+                f_root, _ = retarget.retarget_root(f_root, parents, own_offsets[c], group_offsets)
+            f_root, f_quat = resample(f_root, clip.filtered_quat[:, perm], clip.fps, fps)
+            f_pos, f_rot = forward_kinematics(parents, group_offsets, f_quat, f_root)
+            f_positions.append(f_pos)
+            f_rotations.append(f_rot)
+        elif filtered:
+            f_positions.append(pos)
+            f_rotations.append(rot)
         if sets[c] != sets[0]:  # the clip's own height: its own bones and unscaled root
             own, _ = forward_kinematics(parents, own_offsets[c], quat, root / factor)
         else:
@@ -440,4 +487,7 @@ def _assemble(gid: int, clips: list[_Clip], fps: float, options: dict) -> Motion
         skeleton_set=sets,
         root_scale=np.array(scales),
         load_options=dict(options),
+        filtered_pos_m=np.concatenate(f_positions) if filtered else None,
+        filtered_rot=np.concatenate(f_rotations) if filtered else None,
+        filter_cutoff_hz=np.array([c.cutoff_hz for c in clips]),
     )

@@ -15,6 +15,9 @@ idle and start-walk-stop, which start standing still) are at most 1.2×.
 - Head / tail: the frames before the last jump within the first HEAD_S seconds (at least MIN_END_FRAMES, and
   extended over a leading run of all-zero frames) are dropped, and likewise after the first jump in the tail.
   A clip with no jump there keeps every frame: a start from standing still is real motion.
+- Robust to joints that were never captured (METHOD.md §11): a joint whose own step is implausible all clip long
+  (its median step beyond IMPLAUSIBLE_STEP_DEG per frame, e.g. a CMU thumb flipping by ~175° every frame) is left
+  out of the pose step, so it can neither raise the clip's p99 nor hide a T-pose frame behind it.
 - Interior (found first, so that a teleport neither moves the p99 of a short clip nor looks like an end jump): a
   single frame whose root jumps away and back, both steps beyond JUMP_FACTOR times the distance between its
   neighbours (and the clip's median step, and ROOT_FLOOR_M), is an isolated teleport; its root is replaced by the
@@ -36,6 +39,9 @@ ROOT_FLOOR_M = 0.1  # root displacement per step below which nothing is a jump
 HEAD_S = 0.05  # converter artefacts are one or two frames: look this far into each end
 MIN_END_FRAMES = 3
 MIN_INTERIOR_STEPS = 10  # fewer steps away from the ends: no reliable p99, trim nothing
+# A joint whose median step over the clip is beyond this is not captured motion (no joint turns 60° every frame, at
+# any capture rate; the flipping CMU thumbs step ~175°): it is left out of the pose step.
+IMPLAUSIBLE_STEP_DEG = 60.0
 
 
 @dataclass(frozen=True)
@@ -65,11 +71,27 @@ def keep_all(n_frames: int) -> TrimPlan:
     return TrimPlan(n_frames, 0, n_frames, np.zeros(0, dtype=np.int64), ())
 
 
-def step_sizes(root_pos_m: np.ndarray, local_quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(pose step in degrees `[F-1]`: mean over joints of the local rotation angle between frames f and f+1,
-    root step in metres `[F-1]`)."""
+def joint_steps_deg(local_quat: np.ndarray) -> np.ndarray:
+    """`[F-1, J]` each joint's local rotation angle (degrees) between frames f and f+1."""
     dq = quat_mul(quat_conj(local_quat[:-1]), local_quat[1:])
-    pose_deg = np.degrees(rotation_angle(dq).mean(axis=1))
+    return np.degrees(rotation_angle(dq))
+
+
+def implausible_joints(steps_deg: np.ndarray) -> np.ndarray:
+    """`[J]` bool: joints whose median step `steps_deg [F-1, J]` is beyond IMPLAUSIBLE_STEP_DEG (never captured)."""
+    if steps_deg.shape[0] == 0:
+        return np.zeros(steps_deg.shape[1], dtype=bool)
+    return np.median(steps_deg, axis=0) > IMPLAUSIBLE_STEP_DEG
+
+
+def step_sizes(root_pos_m: np.ndarray, local_quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(pose step in degrees `[F-1]`: mean over the plausible joints (all but `implausible_joints`) of the local
+    rotation angle between frames f and f+1, root step in metres `[F-1]`)."""
+    steps = joint_steps_deg(local_quat)
+    keep = ~implausible_joints(steps)
+    if not keep.any():  # nothing plausible: keep the plain mean rather than no pose step at all
+        keep[:] = True
+    pose_deg = steps.mean(axis=1) if keep.all() else steps[:, keep].mean(axis=1)
     root_m = np.linalg.norm(np.diff(root_pos_m, axis=0), axis=1)
     return pose_deg, root_m
 

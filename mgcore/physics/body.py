@@ -638,10 +638,21 @@ def world_angular_velocity(world_rot: np.ndarray, lo: np.ndarray, hi: np.ndarray
     return rotvec * inverse_step_s(lo, hi, dt_s).reshape(-1, *([1] * (rotvec.ndim - 1)))
 
 
+def derivative_kinematics(group) -> tuple[np.ndarray, np.ndarray]:
+    """(positions `[F, J, 3]`, rotations `[F, J, 3, 3]`) float64 that derivatives of `group` are taken of: its
+    low-passed `filtered_pos_m` / `filtered_rot` where it has them (not None), else `world_pos_m` / `world_rot`."""
+    pos, rot = getattr(group, "filtered_pos_m", None), getattr(group, "filtered_rot", None)
+    if pos is None or rot is None:
+        pos, rot = group.world_pos_m, group.world_rot
+    return np.asarray(pos, dtype=np.float64), np.asarray(rot, dtype=np.float64)
+
+
 def compute_momentum(group, body: Body, method: str = "central") -> Momentum:
     """Whole-body COM, COM velocity, linear momentum p and angular momentum L per frame of `group`.
 
-    `group` needs `world_pos_m [F, J, 3]`, `world_rot [F, J, 3, 3]`, `clip_ranges [C, 2]` and `dt_s`.
+    `group` needs `world_pos_m [F, J, 3]`, `world_rot [F, J, 3, 3]`, `clip_ranges [C, 2]` and `dt_s`. Where it
+    has `filtered_pos_m` / `filtered_rot` (a MotionGroup loaded with a low-pass, mgcore.motion.filtering; METHOD.md
+    §11) those are differentiated instead, so p, L, the GRF and τ all come from the filtered signals.
     method="central": central differences (one-sided at clip ends), L about the whole-body COM including the orbital
     term Σ m_i (c_i − c) × (v_i − v_c). method="report": the report's variant, backward differences and
     L = Σ R_i I_i R_iᵀ ω_i (each bone about its own COM).
@@ -650,8 +661,7 @@ def compute_momentum(group, body: Body, method: str = "central") -> Momentum:
     """
     if method not in ("central", "report"):
         raise ValueError(f"unknown momentum method {method!r}; expected 'central' or 'report'")
-    pos = np.asarray(group.world_pos_m, dtype=np.float64)
-    rot = np.asarray(group.world_rot, dtype=np.float64)
+    pos, rot = derivative_kinematics(group)
     n_f, n_j = pos.shape[:2]
     if n_j != body.n_joints:
         raise ValueError(f"body was built for {body.n_joints} joints, motion has {n_j}")

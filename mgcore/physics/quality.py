@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mgcore.physics.body import build_body, central_difference, classify_bones, compute_momentum
+from mgcore.physics.body import build_body, central_difference, classify_bones, compute_momentum, derivative_kinematics
 
 CONTACT_HEIGHT_M = 0.025  # H of METHOD.md §7
 FLOOR_PERCENTILE = 5.0
@@ -172,10 +172,15 @@ def com_weights(body) -> np.ndarray:
 
 def frame_quality(world_pos_m: np.ndarray, skeleton, dt_s: float, clip_ranges=None, *, body=None,
                   linear: np.ndarray | None = None, angular: np.ndarray | None = None,
-                  feet: np.ndarray | None = None, floor_window_s: float | None = None) -> FrameQuality:
+                  feet: np.ndarray | None = None, floor_window_s: float | None = None,
+                  velocity_pos_m: np.ndarray | None = None) -> FrameQuality:
     """Per-frame numbers of a motion: world_pos_m `[F, J, 3]` (m, y up), `skeleton` (for the feet and, without
     `body`, a default 75 kg male body for the COM), dt_s, clip_ranges `[C, 2]` (default: one clip). `linear` /
     `angular` `[F, 3]` (kg·m/s, kg·m²/s, e.g. mgcore.physics.body.Momentum.linear/.angular) give the momentum jumps.
+    `velocity_pos_m` `[F, J, 3]`: the positions the root/COM |Δv| (second differences) are taken of, e.g. the
+    low-passed `MotionGroup.filtered_pos_m` (METHOD.md §11); default world_pos_m. Heights and the toe speed of the
+    foot skate always use world_pos_m: foot skate scores the feet as shown (and mgcore.study's path-only replay
+    reproduces it from the source frames).
 
     `floor_window_s`: None (METHOD.md §7) takes one floor per clip; a duration takes, at each frame, the 5th
     percentile of the toe heights within ±floor_window_s/2 inside the clip, for captures whose floor is not level
@@ -195,17 +200,19 @@ def frame_quality(world_pos_m: np.ndarray, skeleton, dt_s: float, clip_ranges=No
         local = local_floor(toes[:, :, 1], ranges, max(1, int(round(floor_window_s / dt_s / 2.0))))
         floor = np.array([local[s:e].mean() for s, e in ranges])
         height = toes[:, :, 1] - local[:, None]
-    vel = central_difference(toes[:, :, [0, 2]], ranges, dt_s)
+    vel = central_difference(toes[:, :, [0, 2]], ranges, dt_s)  # foot skate: the feet the viewer shows
+    moving = pos if velocity_pos_m is None else np.asarray(velocity_pos_m, dtype=np.float64)
     speed = np.linalg.norm(vel, axis=-1)
     contact = height < CONTACT_HEIGHT_M
     weight = 2.0 - np.exp2(np.maximum(height, 0.0) / CONTACT_HEIGHT_M)
     skate = np.where(contact, speed * weight, 0.0)
-    com = np.einsum("fjk,j->fk", pos, com_weights(body))
+    com = np.einsum("fjk,j->fk", moving, com_weights(body))
     lin = step_jump(np.asarray(linear, dtype=np.float64), ranges) if linear is not None else None
     ang = step_jump(np.asarray(angular, dtype=np.float64), ranges) if angular is not None else None
     return FrameQuality(clip_ranges=ranges, dt_s=float(dt_s), feet=np.asarray(feet), floor_m=floor, height_m=height,
                         toe_speed_m_s=speed, skate_m_s=skate, contact=contact,
-                        root_dv_m_s=velocity_jump(pos[:, 0], ranges, dt_s), com_dv_m_s=velocity_jump(com, ranges, dt_s),
+                        root_dv_m_s=velocity_jump(moving[:, 0], ranges, dt_s),
+                        com_dv_m_s=velocity_jump(com, ranges, dt_s),
                         lin_jump_kg_m_s=lin, ang_jump_kg_m2_s=ang)
 
 
@@ -274,7 +281,8 @@ def source_reference(group, body, momentum=None, floor_window_s: float | None = 
     if momentum is None:
         momentum = compute_momentum(group, body)
     fq = frame_quality(group.world_pos_m, group.skeleton, group.dt_s, group.clip_ranges, body=body,
-                       linear=momentum.linear, angular=momentum.angular, floor_window_s=floor_window_s)
+                       linear=momentum.linear, angular=momentum.angular, floor_window_s=floor_window_s,
+                       velocity_pos_m=derivative_kinematics(group)[0])
     return reference_from(fq)
 
 
@@ -398,15 +406,36 @@ def clip_summaries(fq: FrameQuality, names: list[str], reference: QualityReferen
     return out
 
 
-def walk_momentum(frames, group, body):
-    """Momentum (mgcore.physics.body.Momentum) of a walk's frames (`mgcore.synthesis.walk.WalkFrames`) on `group`'s
-    skeleton: forward kinematics for the world rotations, then mgcore.physics.body.compute_momentum over one clip."""
-    from types import SimpleNamespace
+def walk_cutoff_hz(group) -> float:
+    """The low-pass cutoff (Hz) a walk over `group` is filtered with: the median of its clips' cutoffs
+    (MotionGroup.filter_cutoff_hz; 0 when none was filtered, so --filter-hz 0 leaves walks raw too)."""
+    cut = np.asarray(getattr(group, "filter_cutoff_hz", None) if getattr(group, "filter_cutoff_hz", None) is not None
+                     else [0.0], dtype=np.float64)
+    cut = cut[cut > 0]
+    return float(np.median(cut)) if cut.size else 0.0
 
+
+def walk_kinematics(frames, group) -> tuple[np.ndarray, np.ndarray]:
+    """(positions `[n, J, 3]`, rotations `[n, J, 3, 3]`) a walk's derivatives are taken of: forward kinematics of
+    its joint signals, low-passed as one clip at the group's rate with `walk_cutoff_hz` (METHOD.md §11), as the
+    source clips were."""
+    from mgcore.motion.filtering import lowpass, lowpass_quat
     from mgcore.motion.kinematics import forward_kinematics
 
-    pos, rot = forward_kinematics(np.asarray(group.skeleton.parents), np.asarray(group.skeleton.offsets),
-                                  frames.local_quat, frames.root_pos_m)
+    root, quat = frames.root_pos_m, frames.local_quat
+    cutoff = walk_cutoff_hz(group)
+    if cutoff > 0:
+        root, quat = lowpass(root, group.fps, cutoff), lowpass_quat(quat, group.fps, cutoff)
+    return forward_kinematics(np.asarray(group.skeleton.parents), np.asarray(group.skeleton.offsets), quat, root)
+
+
+def walk_momentum(frames, group, body, kinematics=None):
+    """Momentum (mgcore.physics.body.Momentum) of a walk's frames (`mgcore.synthesis.walk.WalkFrames`) on `group`'s
+    skeleton: `walk_kinematics` (or the `kinematics` it returned), then mgcore.physics.body.compute_momentum over
+    one clip."""
+    from types import SimpleNamespace
+
+    pos, rot = walk_kinematics(frames, group) if kinematics is None else kinematics
     shim = SimpleNamespace(world_pos_m=pos, world_rot=rot, clip_ranges=np.array([[0, len(frames)]]),
                            dt_s=group.dt_s)
     return compute_momentum(shim, body)
@@ -415,7 +444,7 @@ def walk_momentum(frames, group, body):
 def measure_frames(world_pos_m: np.ndarray, blending: np.ndarray, skeleton, dt_s: float, window: int, *,
                    reference: QualityReference, transition_frames=None, body=None,
                    linear: np.ndarray | None = None, angular: np.ndarray | None = None,
-                   floor_window_s: float | None = None) -> dict:
+                   floor_window_s: float | None = None, velocity_pos_m: np.ndarray | None = None) -> dict:
     """Quality of a synthesized motion given as arrays: world_pos_m `[F, J, 3]` (m), blending `[F]` bool, the
     skeleton, dt_s and the blend window k; one clip (continuous frames). For a live viewer's last frames too.
 
@@ -435,7 +464,7 @@ def measure_frames(world_pos_m: np.ndarray, blending: np.ndarray, skeleton, dt_s
     else:
         spans = transition_spans_from_blending(blending, window)
     fq = frame_quality(world_pos_m, skeleton, dt_s, None, body=body, linear=linear, angular=angular,
-                       floor_window_s=floor_window_s)
+                       floor_window_s=floor_window_s, velocity_pos_m=velocity_pos_m)
     out = summarize(fq, blend_mask=blending, transition_spans=spans, reference=reference)
     src = reference.foot_skate_m_s
     out["foot_skate_ratio"] = out["foot_skate_m_s"] / src if src and src > 0 else None
@@ -455,12 +484,16 @@ def measure_walk(frames, group, body, window: int, *, reference: QualityReferenc
     if reference is None:
         reference = source_reference(group, body, floor_window_s=floor_window_s)
     lin = ang = None
-    if momentum:
-        mom = walk_momentum(frames, group, body)
-        lin, ang = mom.linear, mom.angular
+    velocity_pos = None
+    if walk_cutoff_hz(group) > 0 or momentum:  # velocities of the low-passed walk, as the reference's (METHOD.md §11)
+        kin = walk_kinematics(frames, group)
+        velocity_pos = kin[0] if walk_cutoff_hz(group) > 0 else None
+        if momentum:
+            mom = walk_momentum(frames, group, body, kinematics=kin)
+            lin, ang = mom.linear, mom.angular
     return measure_frames(frames.world_pos_m, frames.blending, group.skeleton, group.dt_s, window,
                           reference=reference, transition_frames=transition_frames, body=body, linear=lin,
-                          angular=ang, floor_window_s=floor_window_s)
+                          angular=ang, floor_window_s=floor_window_s, velocity_pos_m=velocity_pos)
 
 
 # --- Bootstrap ----------------------------------------------------------------------------------------------------

@@ -94,3 +94,50 @@ def test_synthetic_clips_keep_every_frame():
     assert "walk_start_stop" in group.clip_names and "idle" in group.clip_names
     assert group.trimmed_frames.tolist() == [0] * group.n_clips
     assert group.repaired_frames.tolist() == [0] * group.n_clips
+
+
+# --- Robust to joints that were never captured (issue 22, METHOD.md §11) -------------------------------------------
+
+TRIM_BEFORE = FIXTURES / "trim_before_issue22.json"  # plan_trim on every shared clip, computed before the change
+
+
+def test_a_flipping_thumb_no_longer_hides_the_t_pose():
+    # cmu-walks 07_01 with both thumbs flipping by 175° every frame (tests/fixtures/make_flipping_thumb.py): a mean
+    # over joints rose with the thumbs (~11° every step) and frame 0, the converter's T-pose, was kept.
+    path = REAL_WORLD / "flipping_thumb.bvh"
+    group = load_motions(path, fps=0).groups[0]
+    assert group.trimmed_frames.tolist() == [1]
+    assert "dropped frame 0 of 150" in group.warnings[0] and "pose jump" in group.warnings[0]
+
+
+def test_implausible_joints_are_left_out_of_the_pose_step():
+    from mgcore.motion.trim import IMPLAUSIBLE_STEP_DEG, implausible_joints, joint_steps_deg, step_sizes
+
+    root, quat = _smooth_clip(120, 60.0, 1.3, 20.0, 0.0, seed=3)
+    flip = euler_to_quat(np.stack([np.zeros(120), np.zeros(120), np.where(np.arange(120) % 2, 175.0, 0.0)], 1)
+                         [:, None], "ZXY")
+    both = np.concatenate([quat, flip], axis=1)
+    steps = joint_steps_deg(both)
+    assert implausible_joints(steps).tolist() == [False] * 8 + [True]
+    assert np.median(steps[:, 8]) > IMPLAUSIBLE_STEP_DEG
+    np.testing.assert_allclose(step_sizes(root, both)[0], step_sizes(root, quat)[0], rtol=1e-12)
+
+
+def test_no_shared_clip_loses_a_frame_it_kept_before(shared_bvh):
+    import json
+
+    from mgcore.motion import dataset
+    from mgcore.motion.bvh import read_bvh
+
+    before = json.loads(TRIM_BEFORE.read_text())
+    for rel, old in before.items():
+        path = shared_bvh / rel
+        if not path.is_file():
+            continue
+        bvh = read_bvh(path)
+        clip = dataset._convert(bvh, path.stem, None)
+        zero = ~np.any(bvh.motion != 0.0, axis=1)
+        plan = plan_trim(clip.root_pos_m, clip.local_quat[:, ~bvh.skeleton.is_end_site], clip.fps, zero)
+        assert plan.n_frames == old["frames"], rel
+        assert plan.start <= old["start"] and plan.stop >= old["stop"], (rel, plan.describe())
+        assert plan.teleports.tolist() == old["teleports"], rel
