@@ -165,37 +165,46 @@ def section_jitter(filter_hz, amplitude_deg: float = 0.3) -> dict:
     return out
 
 
-def section_cache(filter_hz, amplitude_deg: float = 0.3, copies: int = 5) -> dict:
-    """The jittered 21,840-frame set against exact copies: `mg`'s cache (load_or_build) in a temp folder."""
+def section_cache(filter_hz, amplitude_deg: float = 0.3, copies: int = 5, repeats: int = 3) -> dict:
+    """The jittered 21,840-frame set against exact copies through mg's cache (load_or_build, a fresh temp cache
+    each time), alternately `repeats` times; CPU seconds (all threads) per pair, as the machine is shared."""
     from mgcore.database.cache import DatabaseParams, load_or_build
 
     print(f"## cmu-walks ×{copies} at 120 fps, jittered ±{amplitude_deg}° against exact copies "
-          f"(--filter-hz {filter_hz})")
+          f"(--filter-hz {filter_hz}), {repeats} alternating builds each")
     walks = sorted((SHARED / WALKS).glob("*.bvh"))
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
+        loaded = {}
         for label, amp in (("exact", 0.0), ("jittered", amplitude_deg)):
             folder = jittered_folder(Path(tmp) / label, walks, copies, amp)
-            result = load_motions(folder, fps=0, filter_hz=filter_hz)
-            cache = Path(tmp) / f"cache-{label}"
-            params = DatabaseParams(fps=0, load={"filter_hz": filter_hz})
-            t0 = time.perf_counter()
-            dbs, _ = load_or_build(result, params, cache_dir=cache, warn=lambda msg: None)
-            seconds = time.perf_counter() - t0
-            g = result.groups[0]
-            pairs = float(g.n_frames) ** 2
-            size = sum(p.stat().st_size for p in cache.rglob("*") if p.is_file())
-            db = dbs[0]
-            out[label] = {"frames": g.n_frames, "cache_mb": size / 1e6, "seconds": seconds,
-                          "ns_per_pair": 1e9 * seconds / pairs, "momentum": len(db.candidates["momentum"]),
-                          "pointcloud": len(db.candidates["pointcloud"])}
-            r = out[label]
-            print(f"{label:8s}: {r['frames']:,} frames, cache {r['cache_mb']:.1f} MB, build {r['seconds']:.2f} s "
-                  f"({r['ns_per_pair']:.2f} ns/pair), candidates {r['momentum']:,} momentum / "
-                  f"{r['pointcloud']:,} point cloud")
-    ratio = out["jittered"]["ns_per_pair"] / out["exact"]["ns_per_pair"]
-    print(f"jittered cache {out['jittered']['cache_mb']:.1f} MB (target <= 100); build per pair {ratio:.2f}× the "
-          "exact copies' (target <= 1)")
+            loaded[label] = load_motions(folder, fps=0, filter_hz=filter_hz)
+            out[label] = {"cpu_s": [], "wall_s": []}
+        for rep in range(repeats):
+            for label, result in loaded.items():
+                cache = Path(tmp) / f"cache-{label}-{rep}"
+                params = DatabaseParams(fps=0, load={"filter_hz": filter_hz})
+                c0, t0 = time.process_time(), time.perf_counter()
+                dbs, _ = load_or_build(result, params, cache_dir=cache, warn=lambda msg: None)
+                out[label]["cpu_s"].append(time.process_time() - c0)
+                out[label]["wall_s"].append(time.perf_counter() - t0)
+                size = sum(p.stat().st_size for p in cache.rglob("*") if p.is_file())
+                g, db = result.groups[0], dbs[0]
+                out[label].update({"frames": g.n_frames, "cache_mb": size / 1e6,
+                                   "momentum": len(db.candidates["momentum"]),
+                                   "pointcloud": len(db.candidates["pointcloud"])})
+                shutil.rmtree(cache)
+    for label, r in out.items():
+        pairs = float(r["frames"]) ** 2
+        r["cpu_ns_per_pair"] = 1e9 * float(np.median(r["cpu_s"])) / pairs
+        print(f"{label:8s}: {r['frames']:,} frames, cache {r['cache_mb']:.1f} MB, build CPU "
+              f"{', '.join(f'{x:.2f}' for x in r['cpu_s'])} s (median {r['cpu_ns_per_pair']:.2f} ns/pair), wall "
+              f"{', '.join(f'{x:.2f}' for x in r['wall_s'])} s, candidates {r['momentum']:,} momentum / "
+              f"{r['pointcloud']:,} point cloud")
+    ratio = out["jittered"]["cpu_ns_per_pair"] / out["exact"]["cpu_ns_per_pair"]
+    out["ratio"] = ratio
+    print(f"jittered cache {out['jittered']['cache_mb']:.1f} MB (target <= 100); build CPU per pair {ratio:.2f}× "
+          "the exact copies' (target <= 1)")
     return out
 
 

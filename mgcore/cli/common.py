@@ -53,6 +53,9 @@ def add_data_args(parser: argparse.ArgumentParser, *, optional_dir: bool = True)
                         help="zero-lag Butterworth low-pass (Hz) of what momenta, forces and torques differentiate, "
                         "per clip at its native rate (METHOD.md §11; default 6, the gait standard); auto: Winter's "
                         "residual analysis per clip; 0: off (the raw capture)")
+    if "--verbose" not in parser._option_string_actions:
+        parser.add_argument("--verbose", action="store_true",
+                            help="list every clip's warning (default: one line per kind of warning)")
     if "--force" not in parser._option_string_actions:
         parser.add_argument("--force", action="store_true",
                             help="accept a --scale that makes an implausible person, and overwrite outputs of "
@@ -98,8 +101,7 @@ def load(args: argparse.Namespace, *, quiet: bool = False, allow_empty: bool = F
     if not quiet:
         for err in result.errors:
             print(f"skipped {err}", file=sys.stderr)
-        for warning in result.warnings:
-            print(f"warning: {warning}", file=sys.stderr)
+        print_warnings(result.warnings, args)
     if not result.groups:
         if allow_empty:
             return result
@@ -112,6 +114,15 @@ def load(args: argparse.Namespace, *, quiet: bool = False, allow_empty: bool = F
     if getattr(args, "group", None) is not None:
         validate.check_group(result, args.group)  # every command: an unknown id is an error listing the groups
     return result
+
+
+def print_warnings(lines, args: argparse.Namespace) -> None:
+    """Warning lines on stderr, one per kind with the first few clips (mgcore.base.messages), every one with
+    --verbose."""
+    from mgcore.base.messages import summarize_warnings
+
+    for line in summarize_warnings(lines, verbose=getattr(args, "verbose", False)):
+        print(f"warning: {line}", file=sys.stderr)
 
 
 def check_data_args(args: argparse.Namespace) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mgcore.cli.common import CLIError, add_data_args, load, print_json
+from mgcore.cli.common import CLIError, add_data_args, load, print_json, print_warnings
 
 
 def register(sub) -> None:
@@ -14,8 +14,8 @@ def register(sub) -> None:
                        "group, unit scale, height, mean root speed and mean |p| and |L|; per group: joints and clips; "
                        "and the physics body (total mass and segments).")
     add_data_args(p)
-    p.add_argument("--json", action="store_true", help="print JSON (keys: clips, groups, body, errors); exit 2 "
-                   "when no clip loads (clips empty, errors filled)")
+    p.add_argument("--json", action="store_true", help="print JSON (keys: clips, groups, body, errors, warnings, "
+                   "plausibility); exit 2 when no clip loads (clips empty, errors filled)")
     p.set_defaults(func=run)
 
 
@@ -23,6 +23,7 @@ def collect(args: argparse.Namespace) -> dict:
     import numpy as np
 
     from mgcore.physics.body import GRAVITY_M_S2, body_table, build_body, compute_momentum, estimate_stature_m
+    from mgcore.physics.plausibility import check_clips
 
     result = load(args, quiet=True, allow_empty=True)
     if not result.groups and not args.json:
@@ -30,10 +31,11 @@ def collect(args: argparse.Namespace) -> dict:
             print(f"skipped {e.message}", file=sys.stderr)
         bad = f" ({len(result.errors)} bad files, reasons above)" if result.errors else ""
         raise CLIError(f"{result.root}: no loadable BVH clip{bad}")
-    clips, groups, bodies = [], [], []
+    clips, groups, bodies, findings = [], [], [], []
     for g in result.groups:
         body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
         mom = compute_momentum(g, body)
+        findings += [{"group": g.id, **f} for f in check_clips(g, mom, body)]
         # Each clip's stature from its own file's bones (clips of another subject are retargeted in the group).
         statures = {}
         for s in np.unique(g.skeleton_set).tolist():
@@ -71,6 +73,8 @@ def collect(args: argparse.Namespace) -> dict:
                 # METHOD.md §8: F_grf = dp/dt − M g; in walking its vertical part averages M·g, peaks 1.1–1.3 M·g.
                 "mean_vertical_grf_n": round(float(mom.grf_n[sl, 1].mean()), 2),
                 "peak_vertical_grf_body_weights": round(float(mom.grf_n[sl, 1].max() / body_weight_n), 4),
+                "min_vertical_grf_body_weights": round(float(mom.grf_n[sl, 1].min() / body_weight_n), 4),
+                "filter_cutoff_hz": round(float(g.filter_cutoff_hz[c]), 4),  # 0: derivatives of the raw capture
             })
         joints = [n for n, end in zip(g.skeleton.names, g.skeleton.is_end_site) if not end]
         groups.append({"id": g.id, "joints": joints, "clips": list(g.clip_names), "frames": g.n_frames,
@@ -84,14 +88,37 @@ def collect(args: argparse.Namespace) -> dict:
         "body": {"mass_kg": args.mass, "table": args.body,
                  "segments": bodies[0] if len(bodies) == 1 else {str(g["id"]): b for g, b in zip(groups, bodies)}},
         "errors": [{"file": e.path, "message": e.message} for e in result.errors],
+        "warnings": [w for g in groups for w in g["warnings"]],  # every clip's line (stderr summarises them)
+        "plausibility": findings,  # mgcore.physics.plausibility: {group, clip, frame, kind, value, limit, message}
     }
+
+
+def plausibility_lines(findings: list[dict], *, verbose: bool = False, first: int = 4) -> list[str]:
+    """One line per finding naming clip and frame; more than `first` of a kind become one line naming the first
+    few (all of them with `verbose`)."""
+    by_kind: dict[str, list[dict]] = {}
+    for f in findings:
+        by_kind.setdefault(f["kind"], []).append(f)
+    out = []
+    label = {"grf": "vertical GRF outside 0-3 body weights in a walk", "angular_jump": "|L| jumps beyond 3× the "
+             "clip's own p99 step"}
+    for kind, items in by_kind.items():
+        if verbose or len(items) <= first:
+            out += [f"{f['clip']}: {f['message']} (implausible dynamics)" for f in items]
+        else:
+            names = ", ".join(f"{f['clip']} frame {f['frame']}" for f in items[:first])
+            out.append(f"{len(items)} clips: {label.get(kind, kind)}: {names}, ... (+{len(items) - first} more; "
+                       "--verbose lists every clip)")
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
     info = collect(args)
-    for g in info["groups"]:  # loader warnings (trimmed clips, mixed proportions): stderr, one line each
-        for w in g["warnings"]:
-            print(f"warning: {w}", file=sys.stderr)
+    # Loader warnings (trimmed clips, mixed proportions) and implausible dynamics: stderr, one line per kind (every
+    # clip with --verbose; the JSON has them all).
+    print_warnings(info["warnings"], args)
+    for line in plausibility_lines(info["plausibility"], verbose=getattr(args, "verbose", False)):
+        print(f"warning: {line}", file=sys.stderr)
     if args.json:
         print_json(info)
         return 0 if info["clips"] else 2
