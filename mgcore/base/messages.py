@@ -27,9 +27,9 @@ class Notice:
 
 
 def _split_path(line: str) -> tuple[str, str]:
-    """("PATH", "rest") of a "PATH: rest" line whose PATH looks like a file (a suffix or a slash), else ("", line)."""
+    """("PATH", "rest") of a "PATH: rest" line whose PATH is a BVH file's, else ("", line)."""
     head, sep, rest = line.partition(": ")
-    if sep and ("/" in head or "\\" in head or PurePath(head).suffix):
+    if sep and head.lower().endswith(".bvh"):
         return head, rest
     return "", line
 

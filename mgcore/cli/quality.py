@@ -51,7 +51,8 @@ def collect(args: argparse.Namespace) -> dict:
         mom = compute_momentum(g, body)
         try:
             fq = quality.frame_quality(g.world_pos_m, g.skeleton, g.dt_s, g.clip_ranges, body=body,
-                                       linear=mom.linear, angular=mom.angular, floor_window_s=floor_w)
+                                       linear=mom.linear, angular=mom.angular, floor_window_s=floor_w,
+                                       velocity_pos_m=g.derivative_pos_m)
         except ValueError as exc:
             raise CLIError(f"{g.clip_files[0]}: {exc}") from None
         per_group.append((g, fq))

@@ -173,14 +173,15 @@ def com_weights(body) -> np.ndarray:
 def frame_quality(world_pos_m: np.ndarray, skeleton, dt_s: float, clip_ranges=None, *, body=None,
                   linear: np.ndarray | None = None, angular: np.ndarray | None = None,
                   feet: np.ndarray | None = None, floor_window_s: float | None = None,
-                  velocity_pos_m: np.ndarray | None = None) -> FrameQuality:
+                  velocity_pos_m: np.ndarray | None = None, lowpass_hz: float = 0.0) -> FrameQuality:
     """Per-frame numbers of a motion: world_pos_m `[F, J, 3]` (m, y up), `skeleton` (for the feet and, without
     `body`, a default 75 kg male body for the COM), dt_s, clip_ranges `[C, 2]` (default: one clip). `linear` /
     `angular` `[F, 3]` (kg·m/s, kg·m²/s, e.g. mgcore.physics.body.Momentum.linear/.angular) give the momentum jumps.
     `velocity_pos_m` `[F, J, 3]`: the positions the root/COM |Δv| (second differences) are taken of, e.g. the
     low-passed `MotionGroup.filtered_pos_m` (METHOD.md §11); default world_pos_m. Heights and the toe speed of the
     foot skate always use world_pos_m: foot skate scores the feet as shown (and mgcore.study's path-only replay
-    reproduces it from the source frames).
+    reproduces it from the source frames). `lowpass_hz` > 0 low-passes the root and COM paths (zero-lag, per clip,
+    mgcore.motion.filtering) before their |Δv|: a walk's, at the cutoff its source clips had.
 
     `floor_window_s`: None (METHOD.md §7) takes one floor per clip; a duration takes, at each frame, the 5th
     percentile of the toe heights within ±floor_window_s/2 inside the clip, for captures whose floor is not level
@@ -207,11 +208,18 @@ def frame_quality(world_pos_m: np.ndarray, skeleton, dt_s: float, clip_ranges=No
     weight = 2.0 - np.exp2(np.maximum(height, 0.0) / CONTACT_HEIGHT_M)
     skate = np.where(contact, speed * weight, 0.0)
     com = np.einsum("fjk,j->fk", moving, com_weights(body))
+    root = moving[:, 0]
+    if lowpass_hz > 0:
+        from mgcore.motion.filtering import lowpass
+
+        paths = np.stack([root, com], axis=1)  # [F, 2, 3]: a linear filter commutes with the COM's weighted sum
+        paths = np.concatenate([lowpass(paths[s:e], 1.0 / dt_s, lowpass_hz) for s, e in ranges])
+        root, com = paths[:, 0], paths[:, 1]
     lin = step_jump(np.asarray(linear, dtype=np.float64), ranges) if linear is not None else None
     ang = step_jump(np.asarray(angular, dtype=np.float64), ranges) if angular is not None else None
     return FrameQuality(clip_ranges=ranges, dt_s=float(dt_s), feet=np.asarray(feet), floor_m=floor, height_m=height,
                         toe_speed_m_s=speed, skate_m_s=skate, contact=contact,
-                        root_dv_m_s=velocity_jump(moving[:, 0], ranges, dt_s),
+                        root_dv_m_s=velocity_jump(root, ranges, dt_s),
                         com_dv_m_s=velocity_jump(com, ranges, dt_s),
                         lin_jump_kg_m_s=lin, ang_jump_kg_m2_s=ang)
 
@@ -444,7 +452,7 @@ def walk_momentum(frames, group, body, kinematics=None):
 def measure_frames(world_pos_m: np.ndarray, blending: np.ndarray, skeleton, dt_s: float, window: int, *,
                    reference: QualityReference, transition_frames=None, body=None,
                    linear: np.ndarray | None = None, angular: np.ndarray | None = None,
-                   floor_window_s: float | None = None, velocity_pos_m: np.ndarray | None = None) -> dict:
+                   floor_window_s: float | None = None, lowpass_hz: float = 0.0) -> dict:
     """Quality of a synthesized motion given as arrays: world_pos_m `[F, J, 3]` (m), blending `[F]` bool, the
     skeleton, dt_s and the blend window k; one clip (continuous frames). For a live viewer's last frames too.
 
@@ -452,7 +460,7 @@ def measure_frames(world_pos_m: np.ndarray, blending: np.ndarray, skeleton, dt_s
     blended frame), else from the blending mask. `linear`/`angular` `[F, 3]` add the momentum jumps. Keys: those of
     `summarize` with the blend mask, spans and reference (`foot_skate_m_s`, `foot_skate_blend_m_s`,
     `source_foot_skate_m_s`, `contact_fraction`, `transitions`, `X_transition_ratio`, ...), and `foot_skate_ratio` =
-    foot_skate_m_s / source_foot_skate_m_s."""
+    foot_skate_m_s / source_foot_skate_m_s. `lowpass_hz`: see frame_quality (measure_walk passes the walk's cutoff)."""
     n = int(np.asarray(world_pos_m).shape[0])
     if n == 0:
         raise ValueError("the motion has no frames")
@@ -464,7 +472,7 @@ def measure_frames(world_pos_m: np.ndarray, blending: np.ndarray, skeleton, dt_s
     else:
         spans = transition_spans_from_blending(blending, window)
     fq = frame_quality(world_pos_m, skeleton, dt_s, None, body=body, linear=linear, angular=angular,
-                       floor_window_s=floor_window_s, velocity_pos_m=velocity_pos_m)
+                       floor_window_s=floor_window_s, lowpass_hz=lowpass_hz)
     out = summarize(fq, blend_mask=blending, transition_spans=spans, reference=reference)
     src = reference.foot_skate_m_s
     out["foot_skate_ratio"] = out["foot_skate_m_s"] / src if src and src > 0 else None
@@ -484,16 +492,12 @@ def measure_walk(frames, group, body, window: int, *, reference: QualityReferenc
     if reference is None:
         reference = source_reference(group, body, floor_window_s=floor_window_s)
     lin = ang = None
-    velocity_pos = None
-    if walk_cutoff_hz(group) > 0 or momentum:  # velocities of the low-passed walk, as the reference's (METHOD.md §11)
-        kin = walk_kinematics(frames, group)
-        velocity_pos = kin[0] if walk_cutoff_hz(group) > 0 else None
-        if momentum:
-            mom = walk_momentum(frames, group, body, kinematics=kin)
-            lin, ang = mom.linear, mom.angular
+    if momentum:
+        mom = walk_momentum(frames, group, body)
+        lin, ang = mom.linear, mom.angular
     return measure_frames(frames.world_pos_m, frames.blending, group.skeleton, group.dt_s, window,
                           reference=reference, transition_frames=transition_frames, body=body, linear=lin,
-                          angular=ang, floor_window_s=floor_window_s, velocity_pos_m=velocity_pos)
+                          angular=ang, floor_window_s=floor_window_s, lowpass_hz=walk_cutoff_hz(group))
 
 
 # --- Bootstrap ----------------------------------------------------------------------------------------------------

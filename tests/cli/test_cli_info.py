@@ -33,8 +33,37 @@ def test_cmu_walks_report_trimmed_frames_and_true_speeds(shared_bvh, capsys):
     assert all(0.9 <= c["mean_speed_m_s"] <= 2.0 for c in clips.values())
     assert all(1.5 <= c["height_m"] <= 1.9 for c in clips.values())  # one adult subject
     assert info["groups"][0]["skeletons"] == 1 and info["groups"][0]["max_bone_length_diff"] == 0.0
+    # One line per kind of warning (issue 22): eleven clips lost their T-pose frame 0, 07_12 frames 0-1.
     warnings = [line for line in err.splitlines() if line.startswith("warning: ")]
-    assert len(warnings) == 12 and all("dropped frame" in w for w in warnings)
+    assert len(warnings) == 2, err
+    assert warnings[0].startswith("warning: 11 clips: dropped frame 0 (converter artefacts; --trim none keeps them): "
+                                  "07_01, 07_02, 07_03, 07_04, ... (+7 more; --verbose lists every clip)")
+    assert "07_12.bvh: dropped frames 0-1 of 264" in warnings[1]
+    assert len(info["warnings"]) == 12 and all("dropped frame" in w for w in info["warnings"])  # the JSON: all
+    assert info["plausibility"] == []  # filtered walks: GRF within 0-3 M·g, no |L| jumps
+    assert all(c["filter_cutoff_hz"] == 6.0 and c["min_vertical_grf_body_weights"] > 0 for c in clips.values())
+    code, _, err = _info(capsys, shared_bvh / "cmu-walks", "--json", "--verbose")
+    assert code == 0 and sum(line.startswith("warning: ") for line in err.splitlines()) == 12
+
+
+def test_info_names_clip_and_frame_of_implausible_dynamics(shared_bvh, capsys):
+    # Untrimmed and unfiltered, at 120 fps: the T-pose frames give GRF spikes and |L| jumps; each finding names its
+    # clip and frame, in the JSON and, summarised per kind, on stderr.
+    code, out, err = _info(capsys, shared_bvh / "cmu-walks", "--json", "--fps", "0", "--trim", "none",
+                           "--filter-hz", "0")
+    assert code == 0, err
+    found = json.loads(out)["plausibility"]
+    grf = [f for f in found if f["kind"] == "grf"]
+    assert len(grf) >= 10 and all(f["frame"] <= 3 for f in grf)
+    assert all(f["value"] < 0 or f["value"] > 3 for f in grf)
+    jumps = [f for f in found if f["kind"] == "angular_jump"]
+    assert jumps and any(f["clip"] == "07_12" for f in jumps)
+    lines = [line for line in err.splitlines() if "GRF" in line]
+    assert len(lines) == 1 and "clips: vertical GRF outside 0-3 body weights in a walk: 07_01 frame" in lines[0]
+    code, out, err = _info(capsys, FIXTURES / "real_world" / "flipping_thumb.bvh", "--fps", "0", "--trim", "none")
+    assert code == 0
+    (line,) = [line for line in err.splitlines() if "GRF" in line]
+    assert line.startswith("warning: flipping_thumb: vertical GRF ") and " at frame " in line
 
 
 def test_mixed_subjects_each_report_their_own_height(capsys):

@@ -182,3 +182,34 @@ def test_mg_build_json(clips, tmp_path, capsys):
     assert again["cached"] is True and again["pairs"] == out["pairs"]
     text = run_cli(["build", str(clips), "--cache", str(tmp_path / "c"), "--window", "5"], capsys)
     assert "window 5" in text
+
+
+def test_a_changed_filter_rebuilds(clips, tmp_path):
+    """The low-pass of what is differentiated (mgcore.motion.filtering) is part of the key: through the group's load
+    options and through the parameters, so `mg build --filter-hz 8` after a 6 Hz build rebuilds, and the stored
+    momenta are the filtered ones."""
+    from mgcore.motion.dataset import load_motions
+    from mgcore.physics.body import build_body, compute_momentum
+
+    cache = tmp_path / "cache"
+    keys = set()
+    for fh in (6.0, 8.0, 0.0, "auto"):
+        res = load_motions(clips, fps=30, filter_hz=fh)
+        g = res.groups[0]
+        keys.add(group_key(g, DatabaseParams()))
+        params = DatabaseParams(load={"filter_hz": fh})
+        dbs, info = load_or_build(res, params, cache_dir=cache)
+        assert not info["cached"], fh
+        mom = compute_momentum(g, build_body(g.skeleton))
+        np.testing.assert_array_equal(dbs[0].frame_inputs.vectors[0], mom.linear)
+        _, again = load_or_build(res, params, cache_dir=cache)
+        assert again["cached"], fh
+    assert len(keys) == 4
+    folder_cache = tmp_path / "folder-cache"
+    _, info = build_folder(clips, DatabaseParams(load={"filter_hz": 6.0}), cache_dir=folder_cache)
+    assert not info["cached"]
+    _, info = build_folder(clips, DatabaseParams(load={"filter_hz": 8.0}), cache_dir=folder_cache)
+    assert not info["cached"]  # another filter: rebuilt, not served from the 6 Hz entry
+    _, info = build_folder(clips, DatabaseParams(load={"filter_hz": 8.0}), cache_dir=folder_cache,
+                           load=lambda: pytest.fail("an unchanged folder and filter must not load"))
+    assert info["cached"]

@@ -120,8 +120,13 @@ def test_loader_options_are_checked_and_recorded(shared_bvh):
     with pytest.raises(ValueError, match="trim must be one of auto, none"):
         load_motions(shared_bvh / "games105", trim="yes")
     result = load_motions(shared_bvh / "games105" / "idle.bvh", fps=30, trim="none", root_offset="add")
-    assert result.options == {"fps": 30, "scale": None, "trim": "none", "root_offset": "add", "group_by": "names"}
-    assert result.groups[0].load_options == {"trim": "none", "root_offset": "add", "group_by": "names"}
+    assert result.options == {"fps": 30, "scale": None, "trim": "none", "root_offset": "add", "group_by": "names",
+                              "filter_hz": 6.0}
+    assert result.groups[0].load_options == {"trim": "none", "root_offset": "add", "group_by": "names",
+                                             "filter_hz": 6.0}
+    with pytest.raises(ValueError, match="--filter-hz must be"):
+        load_motions(shared_bvh / "games105", filter_hz="fast")
+    assert load_motions(shared_bvh / "games105" / "idle.bvh", filter_hz="auto").options["filter_hz"] == "auto"
 
 
 def test_scale_must_give_a_plausible_human(games105_30fps):

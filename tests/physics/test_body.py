@@ -563,11 +563,13 @@ def _smooth_motion(sk: Skeleton, n_frames=40, dt=1 / 30, seed=0):
 
 
 def _mirrored(group):
+    from mgcore.physics.body import derivative_kinematics
+
     sk = group.skeleton
     msk = Skeleton(sk.names, sk.parents, sk.offsets @ MIRROR, sk.is_end_site)
-    return SimpleNamespace(skeleton=msk, world_pos_m=group.world_pos_m @ MIRROR,
-                           world_rot=MIRROR @ group.world_rot @ MIRROR, clip_ranges=group.clip_ranges,
-                           dt_s=group.dt_s)
+    pos, rot = derivative_kinematics(group)  # what compute_momentum differentiates (the low-passed signals)
+    return SimpleNamespace(skeleton=msk, world_pos_m=pos @ MIRROR, world_rot=MIRROR @ rot @ MIRROR,
+                           clip_ranges=group.clip_ranges, dt_s=group.dt_s)
 
 
 def _check_mirror(group):

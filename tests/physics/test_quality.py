@@ -208,6 +208,33 @@ def test_measure_walk_keys_and_speed(synth_walk):
     assert (time.perf_counter() - t) / 5 < 0.05  # a few ms on an idle machine
 
 
+def test_walks_are_differentiated_like_their_source(synth_walk):
+    """A walk's momenta and continuity velocities come from its joint signals low-passed at the group's cutoff
+    (METHOD.md §11), as the source clips' do; a group loaded with the filter off leaves walks raw."""
+    from dataclasses import replace
+
+    from mgcore.motion.kinematics import forward_kinematics
+
+    group, graph, walker, frames, body = synth_walk
+    assert quality.walk_cutoff_hz(group) == 6.0
+    pos, rot = quality.walk_kinematics(frames, group)
+    raw_pos, raw_rot = forward_kinematics(group.skeleton.parents, group.skeleton.offsets, frames.local_quat,
+                                          frames.root_pos_m)
+    assert 0 < np.abs(pos - raw_pos).max() < 0.05  # a low-pass of the same walk
+    off = replace(group, filter_cutoff_hz=np.zeros(group.n_clips), filtered_pos_m=None, filtered_rot=None)
+    assert quality.walk_cutoff_hz(off) == 0.0
+    raw = quality.walk_kinematics(frames, off)
+    assert np.array_equal(raw[0], raw_pos) and np.array_equal(raw[1], raw_rot)
+    on = quality.walk_momentum(frames, group, body)
+    unfiltered = quality.walk_momentum(frames, off, body)
+    assert np.abs(np.diff(on.angular, axis=0)).max() < np.abs(np.diff(unfiltered.angular, axis=0)).max()
+    ref = quality.source_reference(group, body)
+    q = quality.measure_walk(frames, group, body, graph.window, reference=ref)
+    q_off = quality.measure_walk(frames, off, body, graph.window, reference=ref)
+    assert q["foot_skate_m_s"] == q_off["foot_skate_m_s"]  # foot skate scores the feet as shown
+    assert q["root_dv_max_m_s"] < q_off["root_dv_max_m_s"]
+
+
 def plain_skate(pos: np.ndarray, toes: list[int], dt: float) -> tuple[float, float]:
     """METHOD.md §7 written out plainly, loops over frames: floor = the 5th percentile of both toes' heights (linear
     interpolation between order statistics), central-difference horizontal speed (one-sided at the ends),
