@@ -94,6 +94,10 @@ def section_shift(filter_hz) -> dict:
     for k, label in (("p", "mean |p|"), ("L", "mean |L|"), ("peak", "GRF peak")):
         v = np.array([d[k] for d in out.values()])
         print(f"{label}: {100 * v.min():+.1f} % to {100 * v.max():+.1f} % (median {100 * np.median(v):+.1f} %)")
+    for s in SETS:  # the momentum candidates the report's thresholds choose from, at 30 fps
+        (on, _), (off, _) = momentum_candidates(SHARED / s, filter_hz, 30), momentum_candidates(SHARED / s, 0, 30)
+        out[f"candidates/{s}"] = {"on": on, "off": off}
+        print(f"{s} at 30 fps: {off:,} momentum candidates unfiltered, {on:,} filtered ({on / max(off, 1) - 1:+.1%})")
     return out
 
 
@@ -124,11 +128,11 @@ def jittered_folder(dst: Path, sources: list[Path], copies: int, amplitude_deg: 
     return dst
 
 
-def momentum_candidates(folder: Path, filter_hz) -> tuple[int, float]:
-    """(momentum candidates, build seconds) of the folder's database at its native rate."""
+def momentum_candidates(folder: Path, filter_hz, fps: float = 0.0) -> tuple[int, float]:
+    """(momentum candidates, build seconds) of the folder's database (its largest group) at `fps` (0: native)."""
     from mgcore.database.distance import build_database
 
-    g = load_motions(folder, fps=0, filter_hz=filter_hz).groups[0]
+    g = load_motions(folder, fps=fps, filter_hz=filter_hz).select_group(None)
     m = compute_momentum(g, build_body(g.skeleton))
     t0 = time.perf_counter()
     db = build_database(g, m)
