@@ -9,16 +9,16 @@ from __future__ import annotations
 
 import argparse
 
-from mgcore.cli.common import CLIError, add_data_args, data_dir, load, print_json
+from mgcore.cli.common import CLIError, load, print_json
+from mgcore.cli.options import add_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("quality", help="measure foot skate, contact and continuity of BVH motion (METHOD.md §7)",
-                       description="Load a BVH file or folder (a walk from `mg walk --out` too) and measure, per clip "
-                       "and overall: foot contact (toe below 2.5 cm above the clip's floor), MANN foot skate, root "
-                       "and COM velocity jumps and momentum jumps, each against the p99 of a reference (--source, "
-                       "else the loaded clips).")
-    add_data_args(p, optional_dir=False)
+    p = add_command(sub, "quality", help="measure foot skate, contact and continuity of BVH motion (METHOD.md §7)",
+                    options=("data-required",), run=run, description="""
+        Load a BVH file or folder (a walk from `mg walk --out` too) and measure, per clip and overall: foot
+        contact (toe below 2.5 cm above the clip's floor), MANN foot skate, root and COM velocity jumps and
+        momentum jumps, each against the p99 of a reference (--source, else the loaded clips).""")
     p.add_argument("--source", default=None, metavar="DIR",
                    help="source clips to compare with (their foot skate and continuity p99), loaded with the same "
                    "options; default: the loaded clips themselves")
@@ -29,7 +29,6 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true",
                    help="print JSON: clips (name, file, group, frames, foot_skate_m_s, contact_fraction, continuity "
                    "numbers), overall, reference, errors")
-    p.set_defaults(func=run)
 
 
 def _rounded(d: dict) -> dict:
@@ -41,14 +40,13 @@ def collect(args: argparse.Namespace) -> dict:
 
     from mgcore.base.validate import check_positive
     from mgcore.physics import quality
-    from mgcore.physics.body import build_body, compute_momentum
 
     floor_w = check_positive(args.floor_window, "--floor-window", unit="s", allow_none=True)
-    result = load(args, quiet=True)
+    pipe = load(args, quiet=True)
+    result = pipe.result
     per_group = []
-    for g in result.groups:
-        body = build_body(g.skeleton, mass_kg=args.mass, table=args.body)
-        mom = compute_momentum(g, body)
+    for g in pipe.groups:
+        body, mom = pipe.body(g), pipe.momentum(g)
         try:
             fq = quality.frame_quality(g.world_pos_m, g.skeleton, g.dt_s, g.clip_ranges, body=body,
                                        linear=mom.linear, angular=mom.angular, floor_window_s=floor_w,
@@ -61,9 +59,9 @@ def collect(args: argparse.Namespace) -> dict:
     source = args.dir
     if args.source is not None:
         src_args = argparse.Namespace(**{**vars(args), "dir": args.source})
-        data_dir(src_args)
-        src = load(src_args, quiet=True).select_group(None)
-        src_body = build_body(src.skeleton, mass_kg=args.mass, table=args.body)
+        src_pipe = load(src_args, quiet=True)
+        src = src_pipe.group()
+        src_body = src_pipe.body(src)
         try:
             reference = quality.source_reference(src, src_body, floor_window_s=floor_w)
         except ValueError as exc:
