@@ -47,7 +47,7 @@ def clip_stats(path: Path, fps: float, filter_hz) -> dict:
     grf = m.grf_n[:, 1] / bw
     return {"fps": g.fps, "p": float(np.linalg.norm(m.linear, axis=1).mean()),
             "L": float(np.linalg.norm(m.angular, axis=1).mean()), "peak": float(grf.max()), "min": float(grf.min()),
-            "below0": float((grf < 0).mean()), "mean_bw": float(grf.mean()),
+            "below0": float((grf < 0).mean()), "mean_bw": float(grf.mean()), "frames": g.n_frames,
             "cutoff_hz": float(g.filter_cutoff_hz[0])}
 
 
@@ -73,13 +73,22 @@ def section_rates(filter_hz) -> dict:
                   f"peak {100 * sp['peak']:.1f} %")
             out[name] = {"rows": rows, "spread": sp}
     worst = {k: max(v["spread"][k] for v in out.values()) for k in ("p", "L", "peak")}
-    walks = [r for n, v in out.items() if n.startswith(WALKS) for r in v["rows"]]
+    out["worst_spread"] = worst
+    walks = [r for n, v in out.items() if n.startswith(WALKS + "/") for r in v["rows"]]
     print(f"worst spread: |p| {100 * worst['p']:.1f} % (target 5), |L| {100 * worst['L']:.1f} % (5), "
           f"GRF peak {100 * worst['peak']:.1f} % (10)")
     print(f"cmu-walks peaks {min(r['peak'] for r in walks):.2f}-{max(r['peak'] for r in walks):.2f} M·g (1.0-1.7), "
-          f"lowest frame {min(r['min'] for r in walks):.2f} M·g (>= 0); mean vertical GRF / M·g "
-          f"{min(r['mean_bw'] for v in out.values() for r in v['rows']):.4f}-"
-          f"{max(r['mean_bw'] for v in out.values() for r in v['rows']):.4f} (within 0.99-1.01)")
+          f"lowest frame {min(r['min'] for r in walks):.2f} M·g (>= 0)")
+    # Mean vertical GRF over all frames of a set (per clip it is M·g + Δp_y / T: a short clip may start falling and
+    # end rising, which no filter changes).
+    for s in SETS:
+        means = []
+        for k in range(3):  # 30, 60, native
+            rows = [v["rows"][k] for n, v in out.items() if n.startswith(s + "/")]
+            means.append(sum(r["mean_bw"] * r["frames"] for r in rows) / sum(r["frames"] for r in rows))
+        out[f"mean_grf/{s}"] = means
+        print(f"{s}: mean vertical GRF / M·g over all frames at 30/60/native fps: "
+              + " / ".join(f"{m:.4f}" for m in means) + " (within 0.99-1.01)")
     return out
 
 
