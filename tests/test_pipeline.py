@@ -17,6 +17,7 @@ from mgcore.base.validate import ValidationError
     ({"scale": -2.0}, "--scale"), ({"window": 1}, "--window"), ({"trim": "sometimes"}, "--trim"),
     ({"weights": "heavy"}, "--weights"), ({"momentum_pairing": "x"}, "--momentum-pairing"),
     ({"max_memory_bytes": 0}, "--max-memory"), ({"body_table": "robot"}, "--body"),
+    ({"filter_hz": -1}, "--filter-hz"), ({"filter_hz": "fast"}, "--filter-hz"),
 ])
 def test_options_are_checked_as_a_whole_before_anything_is_read(fields, option, tmp_path):
     missing = tmp_path / "not-there"   # the options are checked first: the missing path is never looked at
@@ -114,3 +115,13 @@ def test_an_unchanged_folder_loads_its_databases_without_reading_a_clip(tmp_path
     warm = mgcore.open(None, cache_dir=tmp_path)
     dbs, info = warm.databases()
     assert info["cached"] and not warm.loaded and len(dbs) == 1
+
+
+def test_the_filter_is_a_pipeline_option_and_part_of_the_cache_key(tmp_path):
+    """--filter-hz reaches load_motions through Options and goes into the database parameters (the cache key)."""
+    on, off = pipeline.open(None, cache_dir=tmp_path), pipeline.open(None, cache_dir=tmp_path, filter_hz=0)
+    assert on.options.filter_hz == 6.0 and pipeline.open(None, filter_hz="AUTO").options.filter_hz == "auto"
+    assert on.options.database_params().load["filter_hz"] == 6.0 and off.options.load_kwargs()["filter_hz"] == 0.0
+    g_on, g_off = on.group(), off.group()
+    assert g_on.load_options["filter_hz"] == 6.0 and g_off.filtered_pos_m is None
+    assert not (on.momentum(g_on).linear == off.momentum(g_off).linear).all()
