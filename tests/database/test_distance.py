@@ -155,7 +155,11 @@ def test_mg_distance_identical_windows(shared_bvh, capsys):
         assert out["D"] < 1e-12 and out["momentum_pairing"] == pairing
         for key in ("linear_momentum_distance", "angular_momentum_distance", "force_distance", "torque_distance"):
             assert (out[key] < 1e-9) == zero, (pairing, key, out[key])
-    assert out["linear_momentum_distance"] == pytest.approx(18.9, abs=0.1)  # the report's reading (issue #14)
+    # The report's reading (issue #14): 18.9 kg·m/s from the raw capture; 18.2 from the low-passed one (issue 22).
+    assert out["linear_momentum_distance"] == pytest.approx(18.2, abs=0.1)
+    assert main(["distance", str(shared_bvh / "games105"), "--a", "walkF:10", "--b", "walkF:19", "--json",
+                 "--momentum-pairing", "endpoints", "--filter-hz", "0"]) == 0
+    assert json.loads(capsys.readouterr().out)["linear_momentum_distance"] == pytest.approx(18.9, abs=0.1)
 
 
 @pytest.mark.parametrize("name,fps", [("games105", 30), ("cmu131", 30)])
