@@ -129,3 +129,14 @@ def test_absurd_rates_end_in_one_clean_line_quickly(shared_bvh, tmp_path, case):
         assert len(lines) == 1 and "--fps" in lines[0], res.stderr
     else:
         assert len(lines) == 2 and "frame_time_huge.bvh:32: " in lines[0] and "no loadable" in lines[1], res.stderr
+
+
+@pytest.mark.parametrize("value", ["-3", "fast", "nan"])
+def test_a_bad_filter_cutoff_is_one_line(value, capsys):
+    try:
+        code = main(["info", "--filter-hz", value, "--json"])
+    except SystemExit as exc:  # argparse's own exit
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2 and "--filter-hz: must be a cutoff in Hz (>= 0; 0 = off) or 'auto'" in err
+    assert "Traceback" not in err
