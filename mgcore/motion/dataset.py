@@ -2,8 +2,9 @@
 
 `load_motions(path)` finds every `*.bvh` (any case, recursively), parses each (a bad file becomes one `LoadError`
 and the rest still load), converts units to metres, drops converter artefacts at the clip ends (`mgcore.motion.trim`),
-resamples every clip to the working frame rate, and concatenates the clips of each skeleton group (same joint names
-and topology) on one frame axis, retargeted onto one group skeleton (`mgcore.motion.retarget`). Conventions are those of
+low-passes what the physics differentiates at the native rate (`mgcore.motion.filtering`), resamples every clip to
+the working frame rate, and concatenates the clips of each skeleton group (same joint names and topology) on one
+frame axis, retargeted onto one group skeleton (`mgcore.motion.retarget`). Conventions are those of
 `mgcore.motion.kinematics`: y up, metres, seconds, quaternions (x, y, z, w).
 
 Position channels (METHOD.md §5): where a joint has them they are its translation and replace the OFFSET on those
