@@ -43,6 +43,7 @@ class SessionOptions:
     trim: str = "auto"              # mgcore.motion.dataset.load_motions' trim, root_offset and group_by
     root_offset: str = "replace"
     group_by: str = "names"
+    filter_hz: float | str = 6.0    # load_motions' low-pass of what the physics differentiates (0 = off)
 
     def pipeline_options(self, fps: float):
         """The mgcore.pipeline.Options of this session at working rate `fps` (frames/s)."""
@@ -50,7 +51,8 @@ class SessionOptions:
 
         return Options(fps=fps, scale=self.scale, trim=self.trim, root_offset=self.root_offset,
                        group_by=self.group_by, body_table=self.body, mass_kg=self.mass, window=self.window,
-                       weights=self.weights, cache_dir=self.cache_dir, use_cache=self.use_cache)
+                       weights=self.weights, cache_dir=self.cache_dir, use_cache=self.use_cache,
+                       filter_hz=self.filter_hz)
 
 
 @dataclass
