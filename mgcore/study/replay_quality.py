@@ -93,7 +93,8 @@ class SkateTables:
     docstring): `src_skate [F]` (mean over both feet, against the frame's clip floor) with its cumulative sum,
     `blend_skate [M, k]`, `prev_fix [M]` (the change of the skate of the frame before the blend, whose speed now
     sees the blend), and `outcomes` (name → `[M]`, OUTCOMES). `clip_floor_m [C]` are the source clips' floors; the
-    source's own foot skate, contact fraction and p99s are kept for the write-up."""
+    source's own foot skate, contact fraction and p99s are kept for the write-up. `momentum`: the group's
+    *unfiltered* momenta (computed here when None; a filtered group's would not match the blends')."""
 
     def __init__(self, group, window: int, table, body=None, momentum=None, outcomes: bool = True):
         from mgcore.physics.body import build_body, central_difference, compute_momentum
@@ -115,7 +116,11 @@ class SkateTables:
         self.source_contact_fraction = float((self.src_y - src_floor[:, None] < CONTACT_HEIGHT_M).mean())
         self.body = body if body is not None else build_body(group.skeleton)
         if outcomes:
-            mom = momentum if momentum is not None else compute_momentum(group, self.body)
+            # Unfiltered on both sides: a blend's few frames cannot be low-passed as its clips are (METHOD.md §11),
+            # so the source's p99 is taken of the raw kinematics too, not of a filtered group's momenta.
+            raw = SimpleNamespace(world_pos_m=group.world_pos_m, world_rot=group.world_rot, clip_ranges=ranges,
+                                  dt_s=group.dt_s)
+            mom = momentum if momentum is not None else compute_momentum(raw, self.body)
             fq = frame_quality(group.world_pos_m, group.skeleton, group.dt_s, ranges, body=self.body,
                                linear=mom.linear, angular=mom.angular, feet=feet, floor_m=self.clip_floor_m)
             self.src_com_dv, self.src_ang_jump = fq.com_dv_m_s, fq.ang_jump_kg_m2_s  # [F], NaN at clip ends

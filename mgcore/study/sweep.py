@@ -663,7 +663,8 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
     one per seed, as `mgcore.synthesis.walk.Walker(graph, seed, policy, min_transition_s)` plays them. `skate`: measure
     the walks' foot skate (mgcore.study.replay_quality). `candidates`: "minima" (Kovar's local minima, the database's)
     or "threshold" (every pair below the grid's largest thresholds). `progress(done, total)` after each graph.
-    `body`, `momentum`: the group's (mgcore.physics.body), for the transition outcomes (built here when None).
+    `body`: the group's (mgcore.physics.body), for the transition outcomes (built here when None); `momentum` is
+    not used (the outcomes take unfiltered momenta on both sides, mgcore.study.replay_quality).
     With the fair comparison (`fine`), the study's power design runs too (mgcore.study.power): the random control
     again with `extra_control_seeds` (default power.EXTRA_CONTROL_SEEDS) for the A/A arms, and every arm's front
     graphs scored on `eval_walks` (default power.EVAL_WALKS; 0: none) common evaluation walks (`result.evaluation`);
@@ -705,7 +706,7 @@ def run_sweep(db, group, grid: Grid = REPORT_GRID, *, seconds: float = 60.0, see
         # A kind's blends are all made once: with the threshold rule's hundreds of thousands of candidates that is
         # too much, and those graphs get no foot skate (NaN).
         # (the threshold rule's candidate tables are too large for the transition outcomes: skate only)
-        tables = {kind: SkateTables(group, db.window, db.candidates[kind], body=body, momentum=momentum,
+        tables = {kind: SkateTables(group, db.window, db.candidates[kind], body=body,
                                     outcomes=candidates == "minima")
                   for kind in ("pointcloud", "momentum") if 0 < len(db.candidates[kind]) <= SKATE_MAX_CANDIDATES}
     t_prep = time.perf_counter() - t_prep
