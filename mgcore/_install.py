@@ -1,13 +1,16 @@
-"""mg's build backend: setuptools', which also compiles the streaming kernel ahead of time (issue #16).
+"""mg's build backend: setuptools', which also compiles mg's numba kernels ahead of time (issues #16, #25).
 
-`pip install` (editable or not) then ships `mgcore/database/_aot/candidate_rows.mgk` (`mgcore.database.aot`), so a fresh
-install's first `mg build` runs without numba's 4–5 s compile. The compile runs in the isolated build environment
-(numba, numpy and platformdirs are build requirements, pyproject.toml) with a throwaway numba cache. If it fails, the
-install goes on without the file and the first build compiles the kernel instead (and saves it for the next).
+`pip install` (editable or not) then ships `mgcore/database/_aot/*.mgk` (`mgcore.database.aot`): the streaming
+distance kernel, the planner's beam search, the sweep's walk and foot skate — every `aot.Kernel` of the modules in
+`aot.KERNEL_MODULES` — so a fresh install's first `mg build`, `mg path` and `mg sweep` run without numba's compile.
+The compile runs in the isolated build environment (numba, numpy and platformdirs are build requirements,
+pyproject.toml) with a throwaway numba cache. A kernel that fails to compile is left out (the install goes on) and
+the first process that needs it compiles it instead (and saves it for the next).
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 import tempfile
@@ -17,27 +20,44 @@ from setuptools import build_meta as _setuptools
 from setuptools.build_meta import *  # noqa: F403 (every other PEP 517 hook is setuptools')
 
 
-def _compile_kernel() -> None:
-    t0 = time.perf_counter()
+def compile_kernels(folder: str | None = None) -> list[str]:
+    """Compile every registered kernel into `folder` (default: the installed folder); returns the files written."""
+    from mgcore.database import aot
+
+    folder = folder or aot.INSTALLED
+    written = []
+    for name in aot.KERNEL_MODULES:
+        try:
+            module = importlib.import_module(name)
+            kernels = [k for k in vars(module).values() if isinstance(k, aot.Kernel)]
+        except Exception as exc:  # noqa: BLE001 (never fail the install for this: the JIT fallback still works)
+            print(f"mg: could not import {name} to compile its kernels ({exc})", file=sys.stderr)
+            continue
+        for kernel in kernels:
+            t0 = time.perf_counter()
+            try:
+                path = kernel.compile_to(folder)
+            except Exception as exc:  # noqa: BLE001
+                print(f"mg: could not compile the kernel {kernel.name} ahead of time ({exc}); the first run compiles "
+                      "it instead", file=sys.stderr)
+                continue
+            written.append(path)
+            print(f"mg: compiled the kernel {kernel.name} ahead of time in {time.perf_counter() - t0:.1f} s: {path}",
+                  file=sys.stderr)
+    return written
+
+
+def _compile_kernels() -> None:
     with tempfile.TemporaryDirectory(prefix="mg-build-numba-") as numba_cache:
         os.environ["NUMBA_CACHE_DIR"] = numba_cache  # the build writes nothing to the user's cache
-        try:
-            from mgcore.database import distance
-
-            path = distance.compile_stream_kernel(distance.AOT_INSTALLED)
-        except Exception as exc:  # noqa: BLE001 (the JIT fallback still works: never fail the install for this)
-            print(f"mg: could not compile the streaming kernel ahead of time ({exc}); the first build compiles "
-                  "it instead", file=sys.stderr)
-            return
-    print(f"mg: compiled the streaming kernel ahead of time in {time.perf_counter() - t0:.1f} s: {path}",
-          file=sys.stderr)
+        compile_kernels()
 
 
 def build_wheel(wheel_directory, config_settings=None, metadata_directory=None):
-    _compile_kernel()
+    _compile_kernels()
     return _setuptools.build_wheel(wheel_directory, config_settings, metadata_directory)
 
 
 def build_editable(wheel_directory, config_settings=None, metadata_directory=None):
-    _compile_kernel()
+    _compile_kernels()
     return _setuptools.build_editable(wheel_directory, config_settings, metadata_directory)

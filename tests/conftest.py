@@ -52,3 +52,24 @@ def builtin_db(tmp_path_factory):
 def games105_db(shared_bvh, tmp_path_factory):
     """(group, database) of ../shared/data/bvh/games105 at 30 fps."""
     return _group_and_db(shared_bvh / "games105", tmp_path_factory.mktemp("games105-cache"))
+
+
+def cut_bvh(src: Path, dst: Path, start_s: float, seconds: float) -> None:
+    """Write frames [start_s, start_s + seconds) of the BVH file `src` to `dst` (the header as it is, `Frames:` set);
+    starts after frame 1, so the converter's T-pose frame of the CMU files is never kept."""
+    lines = src.read_text().splitlines()
+    i = next(k for k, line in enumerate(lines) if line.startswith("Frames:"))
+    dt = float(lines[i + 1].split(":")[1])
+    a = 2 + int(round(start_s / dt))
+    body = lines[i + 2:][a:a + int(round(seconds / dt))]
+    dst.write_text("\n".join(lines[:i] + [f"Frames: {len(body)}", lines[i + 1]] + body) + "\n")
+
+
+@pytest.fixture(scope="session")
+def cmu_short_db(shared_bvh, tmp_path_factory):
+    """(group, database) of eleven short real walks at 30 fps: cmu-walks 07_01..07_11 cut to 2.0 s from 0.8 s in.
+    With the default 1 s gap, SCC pruning alone leaves loops a random walk cannot leave (issue #25)."""
+    folder = tmp_path_factory.mktemp("cmu-short")
+    for src in sorted((shared_bvh / "cmu-walks").glob("07_*.bvh"))[:11]:
+        cut_bvh(src, folder / src.name, 0.8, 2.0)
+    return _group_and_db(folder, tmp_path_factory.mktemp("cmu-short-cache"))

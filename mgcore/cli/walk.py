@@ -34,7 +34,8 @@ def register(sub) -> None:
     p.add_argument("--out", default=None, metavar="BVH", help="write the walk to this BVH file")
     p.add_argument("--json", action="store_true",
                    help="print JSON: frames, seconds, transitions (frame, from, to, D, lin, ang), "
-                   "mean_transition_distance, graph (the `mg graph` stats), quality "
+                   "mean_transition_distance, repeats (longest_repeat, forced_repeats, trap_edges: "
+                   "Walker.repeat_stats), graph (the `mg graph` stats), quality "
                    "(mgcore.physics.quality.measure_walk: "
                    "foot_skate_m_s, foot_skate_blend_m_s, source_foot_skate_m_s, continuity ratios)")
     p.set_defaults(func=run)
@@ -77,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
         "seconds": len(frames) * group.dt_s,
         "transitions": [t.to_dict() for t in walker.transitions],
         "mean_transition_distance": walker.mean_transition_distance,
+        "repeats": walker.repeat_stats(),
         "graph": summary(graph, group),
         "cleanup": not args.no_cleanup,
     }
@@ -96,6 +98,10 @@ def run(args: argparse.Namespace) -> int:
     g = info["graph"]
     print(f"graph: {g['nodes']} nodes, {g['edges']} edges, {g['transitions']} transitions, "
           f"coverage {g['coverage']:.3f} ({graph.mode})")
+    r = info["repeats"]
+    if r["trap_edges"] or r["forced_repeats"]:
+        print(f"gap: {r['trap_edges']} edges lead into loops the {args.min_transition_s:g} s gap cannot leave (not "
+              f"taken); longest repeat of one transition {r['longest_repeat']}, forced repeats {r['forced_repeats']}")
     if args.out:
         print(f"wrote {args.out}")
     return 0

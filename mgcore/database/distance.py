@@ -694,33 +694,29 @@ def _candidate_rows(gxz, gs, gy, a_sx, a_sz, a_self, b_sx, b_sz, b_self, row_ok,
     counts[1] = n_m
 
 
-_CANDIDATE_ROWS_ARGS = aot.signature(
+AOT_KERNEL = "candidate_rows"
+STREAM_KERNEL = aot.Kernel(AOT_KERNEL, _candidate_rows, (
     "gxz gs gy: f8[2]; a_sx a_sz a_self b_sx b_sz b_self: f8[1]; row_ok col_ok: ?[1]; va vb: f8[3]; "
     "va_self vb_self: f8[2]; k km: i8; mx mz: f8; row_clip col_clip row_frame col_frame: i8[1]; caps: f8[1]; "
     "o0 o1 c_lo c_hi: i8; out_idx: i8[3]; out_val: f8[3]; counts: i8[1]; symmetric: ?; colc: f8[2]; sums: f8[3]; "
-    "ring: f4[3]; flags: ?[2]")
-AOT_KERNEL = "candidate_rows"
-AOT_INSTALLED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "_aot")  # written by `pip install`
-_AOT_SOURCES = (os.path.abspath(__file__), os.path.abspath(aot.__file__))  # the kernel's source: its fingerprint
+    "ring: f4[3]; flags: ?[2]"))
+AOT_INSTALLED = aot.INSTALLED  # written by `pip install`
 
 
 def aot_cache_dir() -> str:
     """Where a process that had to compile the streaming kernel saves it for the next: beside numba's cache."""
-    return os.path.join(os.environ["NUMBA_CACHE_DIR"], "mg-aot")
+    return aot.cache_dir()
 
 
 def compile_stream_kernel(folder: str) -> str:
     """Compile the streaming pass ahead of time into `folder` (what `pip install` runs); returns the file's path."""
-    path = aot.kernel_path(folder, AOT_KERNEL)
-    aot.save(path, *aot.compile_kernel(_candidate_rows, _CANDIDATE_ROWS_ARGS, aot.fingerprint(_AOT_SOURCES)))
-    return path
+    return STREAM_KERNEL.compile_to(folder)
 
 
 def installed_stream_kernel() -> str | None:
     """The path of the streaming kernel `pip install` compiled (`AOT_INSTALLED`) if it fits this process (its sources,
     numba, CPU: `aot.fingerprint`) and is whole, else None (then the first build compiles it)."""
-    path = aot.kernel_path(AOT_INSTALLED, AOT_KERNEL)
-    return path if aot.read(path, aot.fingerprint(_AOT_SOURCES)) is not None else None
+    return STREAM_KERNEL.installed_path(AOT_INSTALLED)
 
 
 @functools.cache
@@ -729,8 +725,7 @@ def stream_kernel():
     previous process saved, or compiled now and saved; numba's JIT dispatcher only if that fails (with a warning).
     Memoised: one load per process."""
     try:
-        return aot.native_kernel(AOT_KERNEL, _candidate_rows, _CANDIDATE_ROWS_ARGS, _AOT_SOURCES, AOT_INSTALLED,
-                                 aot_cache_dir())
+        return STREAM_KERNEL.native(AOT_INSTALLED)
     except Exception as exc:  # noqa: BLE001 (numba internals moved, no libm symbol, ...): the JIT still works
         import warnings
 

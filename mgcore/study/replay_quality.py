@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from mgcore.database import aot
 from mgcore.motion.kinematics import forward_kinematics, quat_mul, slerp, yaw_quat
 from mgcore.physics.quality import CONTACT_HEIGHT_M, foot_joints, frame_quality
 from mgcore.synthesis.graph import TRANSITION
@@ -69,7 +70,7 @@ class SkateTables:
         self.feet = feet = foot_joints(group.skeleton)
         self.floor_percentile = FLOOR_PERCENTILE
         toes = np.asarray(group.world_pos_m, np.float64)[:, feet]
-        self.src_y = toes[..., 1]
+        self.src_y = np.ascontiguousarray(toes[..., 1])  # C order: the compiled kernel reads raw memory
         self.src_speed = np.linalg.norm(central_difference(toes[..., [0, 2]], ranges, group.dt_s), axis=-1)
         self.sorted_src = np.argsort(self.src_y.ravel(), kind="stable").astype(np.int64)  # flat index f·K + foot
         fq = frame_quality(group.world_pos_m, group.skeleton, group.dt_s, ranges, feet=feet)
@@ -159,21 +160,21 @@ class GraphSkate:
         tab, sk = self.tables, self.skate
         sums, frames, blend = np.zeros(n_clips), np.zeros(n_clips), np.zeros(2)
         if edges.shape[0]:
-            _walk_skate(np.asarray(edges, np.int64), int(n_frames), tab.edge_frames, tab.edge_start, self.edge_cand,
-                        tab.edge_clip, sk.src_y, sk.src_speed, sk.sorted_src, sk.clip_index, sk.blend_y,
-                        sk.blend_speed, sk.prev_speed, sk.prev_frame, sk.floor_percentile / 100.0, CONTACT_HEIGHT_M,
-                        sums, frames, blend)
+            WALK_SKATE(np.ascontiguousarray(edges, np.int64), int(n_frames), tab.edge_frames, tab.edge_start,
+                       self.edge_cand, tab.edge_clip, sk.src_y, sk.src_speed, sk.sorted_src, sk.clip_index, sk.blend_y,
+                       sk.blend_speed, sk.prev_speed, sk.prev_frame, sk.floor_percentile / 100.0, CONTACT_HEIGHT_M,
+                       sums, frames, blend)
         return sums, frames, blend
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _skate1(speed, h, contact_h):  # pragma: no cover - numba
     if h >= contact_h:
         return 0.0
     return speed * (2.0 - 2.0 ** (max(h, 0.0) / contact_h))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _walk_skate(edges, n_frames, edge_frames, edge_start, edge_cand, edge_clip, src_y, src_speed, sorted_src,
                 clip_index, blend_y, blend_speed, prev_speed, prev_frame, q, contact_h, sums, frames,
                 blend):  # pragma: no cover - numba
@@ -267,3 +268,11 @@ def _walk_skate(edges, n_frames, edge_frames, edge_start, edge_cand, edge_clip, 
         frames[cl] += m
         blend[0] += acc
         blend[1] += m
+
+
+# Compiled at install (mgcore.database.aot): no numba compile on a fresh install's first sweep. A change to
+# _walk_skate's parameters needs this signature changed alike.
+WALK_SKATE = aot.Kernel("walk_skate", _walk_skate, (
+    "edges: i8[1]; n_frames: i8; edge_frames edge_start edge_cand edge_clip: i8[1]; src_y src_speed: f8[2]; "
+    "sorted_src clip_index: i8[1]; blend_y blend_speed: f8[3]; prev_speed: f8[2]; prev_frame: i8[1]; "
+    "q contact_h: f8; sums frames blend: f8[1]"))

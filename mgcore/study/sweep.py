@@ -14,7 +14,8 @@ Walks without poses
 The walk measures only need the sequence of edges a walk plays, not the blended frames, so `simulate_edges` replays
 `mgcore.synthesis.walk.Walker(graph, seed, policy, min_transition_s)` on the graph's flat arrays inside a numba loop
 over the walk's steps (one step per node visited). It makes the same choices as the Walker with the same seed — the
-minimum time between transitions (clip frames played since the last blend) first, then the same
+minimum time between transitions (clip frames played since the last blend) first, on the part of the graph that gap
+cannot trap (`MotionGraph.gap_view`) and with at most `MAX_REPEAT` takes of one transition in a row, then the same
 `np.random.default_rng(seed)` stream consumed the same way (uniform: Lemire's bounded integers on 32-bit halves of the
 PCG64 output, as numpy's `Generator.integers`; weighted: `Generator.random`) — so a sweep row can be checked against `mg
 walk --seed N` (tests/study/test_sweep.py compares them transition for transition). `walk_parts` splits what each walk
@@ -51,7 +52,9 @@ import numba as nb
 import numpy as np
 
 from mgcore.base.atomic import atomic_write
+from mgcore.database import aot
 from mgcore.synthesis.graph import MODES, TRANSITION, build_graph
+from mgcore.synthesis.walk import MAX_REPEAT
 
 POLICIES = ("uniform", "weighted")
 
@@ -232,7 +235,7 @@ def make_grid(base: Grid = REPORT_GRID, **overrides) -> Grid:
 # Path-only walks
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _next_u32(raw, st):  # pragma: no cover - numba
     """PCG64's next_uint32 over the pre-drawn 64-bit outputs `raw`: low half first, the high half buffered.
     st = [next raw index, has buffered half, buffered half, overflow flag] (uint64)."""
@@ -249,7 +252,7 @@ def _next_u32(raw, st):  # pragma: no cover - numba
     return v & np.uint64(0xFFFFFFFF)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _bounded(raw, st, n):  # pragma: no cover - numba
     """numpy Generator.integers(n) for 2 ≤ n ≤ 2³²: Lemire's multiply-shift with rejection on 32-bit draws."""
     n64 = np.uint64(n)
@@ -263,7 +266,7 @@ def _bounded(raw, st, n):  # pragma: no cover - numba
     return np.int64(m >> np.uint64(32))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _unit_double(raw, st):  # pragma: no cover - numba
     """numpy Generator.random(): (next_uint64 >> 11) · 2⁻⁵³; does not touch the 32-bit buffer."""
     if st[0] >= raw.shape[0]:
@@ -274,18 +277,71 @@ def _unit_double(raw, st):  # pragma: no cover - numba
     return np.float64(v >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@nb.njit(cache=True)
-def _walk_kernel(raw, n_nodes, ptr, order, edge_kind, edge_dst, edge_trans, edge_frames, edge_d, seg_out, min_frames,
-                 weighted, sigma, n_frames, out):  # pragma: no cover - numba
+@nb.njit(cache=True, error_model="numpy")
+def _pick(raw, st, order, lo, deg, skip, weighted, sigma, edge_d):  # pragma: no cover - numba
+    """Walker._draw over the edges order[lo:lo+deg] but the one at position `skip` (−1: none): the position picked
+    (no draw for a single candidate)."""
+    m = deg - (1 if skip >= 0 else 0)
+    if m == 1:
+        for q in range(deg):
+            if q != skip:
+                return q
+    if not weighted:
+        r = _bounded(raw, st, m)
+        for q in range(deg):
+            if q == skip:
+                continue
+            if r == 0:
+                return q
+            r -= 1
+        return deg - 1
+    # w ∝ exp(−(D − min D)/σ), chosen by inverse CDF as in Walker._draw
+    dmin = np.inf
+    for q in range(deg):
+        if q != skip:
+            dmin = min(dmin, edge_d[order[lo + q]])
+    sig = max(sigma, 1e-12)
+    total = 0.0
+    for q in range(deg):
+        if q != skip:
+            total += math.exp(-(edge_d[order[lo + q]] - dmin) / sig)
+    target = _unit_double(raw, st) * total
+    cum = 0.0
+    pick = 0
+    for q in range(deg):
+        if q == skip:
+            continue
+        cum += math.exp(-(edge_d[order[lo + q]] - dmin) / sig)
+        if cum <= target:
+            pick += 1
+    pick = min(pick, m - 1)
+    for q in range(deg):
+        if q == skip:
+            continue
+        if pick == 0:
+            return q
+        pick -= 1
+    return deg - 1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _walk_kernel(raw, n_nodes, start_node, ptr, order, edge_kind, edge_dst, edge_trans, edge_frames, edge_d, seg_out,
+                 min_frames, weighted, sigma, max_repeat, n_frames, out, repeats):  # pragma: no cover - numba
     """Replays Walker's choices for `n_frames` frames; writes the edges taken, in order, into `out` (the last one
-    may be played only in part). Returns the count, or −1 if `raw` ran out (the caller retries with more), −2 on a
-    dead end. `since` counts the segment frames played since the last transition, as Walker does: below
-    `min_frames` a node with a segment out-edge plays on without a draw."""
+    may be played only in part) and [longest run of one transition, forced repeats] into `repeats`. Returns the
+    count, or −1 if `raw` ran out (the caller retries with more), −2 on a dead end. `since` counts the segment frames
+    played since the last transition, as Walker does: below `min_frames` a node with a segment out-edge plays on
+    without a draw. `ptr`/`order`/`seg_out` are the walker's usable out-edges (`WalkTables.for_gap`); a fourth pick
+    in a row of the same transition draws again among the node's other edges (`max_repeat`)."""
     st = np.zeros(4, np.uint64)
-    node = _bounded(raw, st, n_nodes) if n_nodes > 1 else np.int64(0)
+    node = start_node[_bounded(raw, st, n_nodes) if n_nodes > 1 else 0]
     t = 0
     steps = 0
     since = 0
+    last_t = -1
+    run = 0
+    longest = 0
+    forced = 0
     while t < n_frames:
         lo = ptr[node]
         deg = ptr[node + 1] - lo
@@ -293,34 +349,37 @@ def _walk_kernel(raw, n_nodes, ptr, order, edge_kind, edge_dst, edge_trans, edge
             return -2
         if since < min_frames and seg_out[node] >= 0:
             e = seg_out[node]
-        elif deg == 1:
-            e = order[lo]
-        elif not weighted:
-            e = order[lo + _bounded(raw, st, deg)]
-        else:  # w ∝ exp(−(D − min D)/σ), chosen by inverse CDF as in Walker._choose_edge
-            dmin = edge_d[order[lo]]
-            for q in range(1, deg):
-                dmin = min(dmin, edge_d[order[lo + q]])
-            sig = max(sigma, 1e-12)
-            total = 0.0
-            for q in range(deg):
-                total += math.exp(-(edge_d[order[lo + q]] - dmin) / sig)
-            target = _unit_double(raw, st) * total
-            cum = 0.0
-            pick = 0
-            for q in range(deg):
-                cum += math.exp(-(edge_d[order[lo + q]] - dmin) / sig)
-                if cum <= target:
-                    pick = q + 1
-            e = order[lo + min(pick, deg - 1)]
+        else:
+            q = _pick(raw, st, order, lo, deg, -1, weighted, sigma, edge_d)
+            e = order[lo + q]
+            if edge_kind[e] == 1 and edge_trans[e] == last_t and run >= max_repeat:
+                if deg > 1:
+                    e = order[lo + _pick(raw, st, order, lo, deg, q, weighted, sigma, edge_d)]
+                else:
+                    forced += 1
         if st[3] != 0:
             return -1
         out[steps] = e
         steps += 1
-        since = 0 if edge_kind[e] == 1 else since + edge_frames[e]
+        if edge_kind[e] == 1:
+            run = run + 1 if edge_trans[e] == last_t else 1
+            last_t = edge_trans[e]
+            longest = max(longest, run)
+            since = 0
+        else:
+            since += edge_frames[e]
         t += edge_frames[e]
         node = edge_dst[e]
+    repeats[0] = longest
+    repeats[1] = forced
     return steps
+
+
+# Compiled at install (mgcore.database.aot), as the planner's and the distance kernels: no numba compile on a fresh
+# install's first sweep. A change to _walk_kernel's parameters needs this signature changed alike.
+WALK_KERNEL = aot.Kernel("walk_kernel", _walk_kernel, (
+    "raw: u8[1]; n_nodes: i8; start_node ptr order edge_kind edge_dst edge_trans edge_frames: i8[1]; edge_d: f8[1]; "
+    "seg_out: i8[1]; min_frames: i8; weighted: ?; sigma: f8; max_repeat n_frames: i8; out repeats: i8[1] -> i8"))
 
 
 @dataclass
@@ -343,6 +402,22 @@ class WalkTables:
     trans_D: np.ndarray
     edge_start: np.ndarray
     edge_clip: np.ndarray
+    graph: object = field(default=None, repr=False)
+    _gaps: dict = field(default_factory=dict, repr=False)
+
+    def for_gap(self, min_frames: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(start_node [V], ptr [V+1], order, seg_out [V]) of the out-edges a Walker with this gap draws from:
+        at a node of `MotionGraph.gap_view(min_frames)` its usable edges, elsewhere all (memoised per gap)."""
+        if min_frames not in self._gaps:
+            view = self.graph.gap_view(min_frames)
+            src = np.repeat(np.arange(self.n_nodes), np.diff(self.ptr))
+            keep = ~view.node_ok[src] | view.edge_ok[self.order]
+            ptr = np.zeros(self.n_nodes + 1, np.int64)
+            np.cumsum(np.bincount(src[keep], minlength=self.n_nodes), out=ptr[1:])
+            seg = np.where(view.node_ok & (self.seg_out >= 0) & ~view.edge_ok[np.maximum(self.seg_out, 0)], -1,
+                           self.seg_out)
+            self._gaps[min_frames] = (view.start_node, ptr, np.ascontiguousarray(self.order[keep]), seg)
+        return self._gaps[min_frames]
 
     @classmethod
     def from_graph(cls, graph) -> WalkTables:
@@ -360,7 +435,7 @@ class WalkTables:
                    edge_d=np.asarray(graph.edge_D(), np.float64),
                    seg_out=np.asarray(graph.segment_out_edge(), np.int64), sigma=float(mean_d) if mean_d else 1.0,
                    trans_D=np.asarray(graph.trans_D, np.float64), edge_start=start.astype(np.int64),
-                   edge_clip=np.asarray(graph.node_clip, np.int64)[src])
+                   edge_clip=np.asarray(graph.node_clip, np.int64)[src], graph=graph)
 
 
 def min_frames_of(min_transition_s: float, fps: float) -> int:
@@ -385,12 +460,14 @@ def simulate_edges(graph, seed: int | None, n_frames: int, policy: str = "unifor
         raise ValueError("graphs of 2^32 nodes or more are not supported")
     tab = tables if tables is not None else WalkTables.from_graph(graph)
     out = np.empty(n_frames + 1, np.int64)  # every step plays at least one frame
+    repeats = np.zeros(2, np.int64)
+    start_node, ptr, order, seg_out = tab.for_gap(min_frames)
     n_raw = n_frames + 16 if policy == "weighted" else n_frames // 2 + 16
     while True:
         raw = np.random.default_rng(seed).bit_generator.random_raw(n_raw)
-        steps = _walk_kernel(raw, tab.n_nodes, tab.ptr, tab.order, tab.edge_kind, tab.edge_dst, tab.edge_trans,
-                             tab.edge_frames, tab.edge_d, tab.seg_out, min_frames, policy == "weighted", tab.sigma,
-                             n_frames, out)
+        steps = WALK_KERNEL(raw, tab.n_nodes, start_node, ptr, order, tab.edge_kind, tab.edge_dst, tab.edge_trans,
+                             tab.edge_frames, tab.edge_d, seg_out, min_frames, policy == "weighted", tab.sigma,
+                             MAX_REPEAT, n_frames, out, repeats)
         if steps >= 0:
             return out[:steps].copy()
         if steps == -2:

@@ -59,6 +59,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from mgcore.database import aot
 from mgcore.synthesis.graph import TRANSITION
 from mgcore.synthesis.walk import Walker, WalkFrames, blend_weights, root_heading
 
@@ -348,7 +349,7 @@ def project_on_polyline(point_xz, path_xz: np.ndarray, cum: np.ndarray, s_lo: fl
 
 # ---- the search ---------------------------------------------------------------------------------------------
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _poly_at(s, px, pz, cum):  # pragma: no cover - numba
     n = cum.shape[0]
     if s <= 0.0:
@@ -361,7 +362,7 @@ def _poly_at(s, px, pz, cum):  # pragma: no cover - numba
     return px[i] + t * (px[i + 1] - px[i]), pz[i] + t * (pz[i + 1] - pz[i])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _project_window(wx, wz, sig, px, pz, cum):  # pragma: no cover - numba
     """Nearest point of the polyline to (wx, wz) among arc lengths [sig − 0.3, sig + 0.6] m: (arc, distance²)."""
     n = cum.shape[0]
@@ -382,7 +383,7 @@ def _project_window(wx, wz, sig, px, pz, cum):  # pragma: no cover - numba
     return best_s, best_d
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _frame_cost(mode, wx, wz, arc, step, sig, tq, prm, poly_x, poly_z, poly_cum, facing_h):  # pragma: no cover
     """The cost of one played frame at world floor point (wx, wz), arc walked `arc` (m), `step` (m) moved in this
     frame, time tq (s), and the progress `sig` (m along the path) it reaches: (cost, new sig)."""
@@ -416,7 +417,7 @@ def _frame_cost(mode, wx, wz, arc, step, sig, tq, prm, poly_x, poly_z, poly_cum,
     return e, sig
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _dubins_to_point(x, z, facing_h, gx, gz, r):  # pragma: no cover - numba
     """Length (m) of the shortest path from (x, z) heading `facing_h` to the point (gx, gz) for a walker that turns
     on circles of radius ≥ r: turn on the circle on the goal's side until facing the goal, then straight on."""
@@ -441,7 +442,7 @@ def _dubins_to_point(x, z, facing_h, gx, gz, r):  # pragma: no cover - numba
     return best
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _turn_owed(facing_h, ux, uz, w_head, omega, fps):  # pragma: no cover - numba
     """A cost-to-go for the heading: the frames the turn from `facing_h` to the unit direction (ux, uz) takes at
     `omega` rad/s, each at half the heading cost of the gap (a walk that stands facing away pays for the U-turn it
@@ -453,7 +454,7 @@ def _turn_owed(facing_h, ux, uz, w_head, omega, fps):  # pragma: no cover - numb
     return w_head * (1.0 - c) * 0.5 * (gap / omega) * fps
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _terminal_cost(mode, x, z, facing_h, sig, prm, poly_x, poly_z, poly_cum, fps):  # pragma: no cover - numba
     """Path mode, at the horizon: where walking on along the facing for `prm[5]` s at the pace would lead, against
     the path point as far ahead, squared and counted for half those frames (a walk that reaches the horizon facing
@@ -472,7 +473,7 @@ def _terminal_cost(mode, x, z, facing_h, sig, prm, poly_x, poly_z, poly_cum, fps
     return ((ex - tx) ** 2 + (ez - tz) ** 2) * 0.5 * t_ext * fps
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, samp_z, seg_out,
                  node0, px0, pz0, h0, since0, min_frames, horizon, fps, beam, facing,
                  mode, prm, poly_x, poly_z, poly_cum, out_edges):  # pragma: no cover - numba
@@ -611,6 +612,14 @@ def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, sa
     return min(depth, out_edges.shape[0]), evaluated
 
 
+# Compiled at install (mgcore.database.aot): a fresh install's first plan pays no numba compile (~3.7 s of CPU).
+# A change to _beam_search's parameters needs this signature changed alike (else the JIT runs, with a warning).
+BEAM_SEARCH = aot.Kernel("beam_search", _beam_search, (
+    "ptr order dst kind frames: i8[1]; dx dz dh: f8[1]; samp_ptr: i8[1]; samp_x samp_z: f8[1]; seg_out: i8[1]; "
+    "node0: i8; px0 pz0 h0: f8; since0 min_frames horizon: i8; fps: f8; beam: i8; facing: f8; mode: i8; "
+    "prm poly_x poly_z poly_cum: f8[1]; out_edges: i8[1] -> i8 i8"))
+
+
 def _warm_up(tab: EdgeTables) -> None:
     """One tiny search, so that numba's compile (or load from its disk cache, ~0.5 s) is paid when the tables are
     built, not inside the first decision."""
@@ -620,7 +629,7 @@ def _warm_up(tab: EdgeTables) -> None:
     one = np.zeros(2)
     for mode, prm in ((0, np.array([1.0, 0.0, 1.0, 1.0, 0.0, 0.0])), (1, np.array([1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 1.0])),
                       (2, np.array([1.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, tab.fps]))):
-        _beam_search(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh, tab.samp_ptr,
+        BEAM_SEARCH(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh, tab.samp_ptr,
                      tab.samp_x, tab.samp_z, tab.seg_out, 0, 0.0, 0.0, 0.0, 0, 0, 2, tab.fps, 1, 0.0, mode, prm,
                      one, one, np.array([0.0, 1.0]), out)
 
@@ -900,10 +909,10 @@ class Controller:
         else:
             prm = np.array([v, d.x_m, d.z_m, self._dir[0], self._dir[1], self.heading_weight, omega, fps])
         out = np.empty(horizon + 1, np.int64)
-        n, _ = _beam_search(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh,
-                            tab.samp_ptr, tab.samp_x, tab.samp_z, tab.seg_out, int(d.node), d.x_m, d.z_m,
-                            d.heading_rad, int(d.since), int(d.min_frames), horizon, fps, beam, tab.facing,
-                            mode, prm, poly_x, poly_z, poly_cum, out)
+        n, _ = BEAM_SEARCH(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh,
+                           tab.samp_ptr, tab.samp_x, tab.samp_z, tab.seg_out, int(d.node), d.x_m, d.z_m,
+                           d.heading_rad, int(d.since), int(d.min_frames), horizon, fps, beam, tab.facing,
+                           mode, prm, poly_x, poly_z, poly_cum, out)
         self._plans += 1
         if n == 0:
             self._reset_plan()

@@ -31,6 +31,19 @@ graph's transitions (None without transitions); `before_pruning` holds the same 
 |E| counts distinct ordered node pairs, as networkx.DiGraph does: a same-clip transition that lands on the very node
 its segment edge reaches shares that edge (both stay usable by the walker).
 
+Walking with a minimum gap between transitions (`MotionGraph.gap_view`)
+-------------------------------------------------------------------------
+A walker that may only take a transition `min_frames` clip frames after the previous one (mgcore.synthesis.walk)
+walks a different graph than the one pruned above: after arriving at node d it must play on along the clip to
+e(d), the first node at least `min_frames` frames later (or the end of d's run of segments, where only transitions
+leave). The SCC above ignores that, so a walk could enter a cycle it cannot leave — e.g. a clip whose last node
+has a single transition back 30 frames, with a 1 s gap at 30 fps: that one transition forever. `gap_view(m)` prunes
+with the gap: the largest strongly connected component S of the *free-state graph* (nodes where a walker may
+choose; edges: each segment, and each transition a → d replaced by a → e(d)); usable are the segments between kept
+nodes and the transitions a → d with a and e(d) in S; kept are S and the nodes a usable transition's arrival plays
+through on its way to e(d). A walker restricted to it never dead-ends and can always reach every node of S again.
+With `min_frames = 0` (or a graph that has no such trap) everything is usable and the walk is unchanged.
+
 Speed: a rebuild is a threshold mask, a boolean marker over the extended frame axis (no sort), one
 scipy.sparse.csgraph SCC and a few gathers. The networkx view (`to_networkx`) and the walker's CSR out-edge table
 are built lazily. The graph knows nothing of playback: walks are `mgcore.synthesis.walk.Walker(graph, ...)`.
@@ -61,6 +74,26 @@ DEFAULT_LIN = 50.0
 DEFAULT_ANG = 7.5
 
 SEGMENT, TRANSITION = 0, 1
+
+
+@dataclass(frozen=True)
+class GapView:
+    """The part of a MotionGraph that a walker with a minimum gap of `min_frames` clip frames between transitions can
+    walk forever (see the module docstring): `node_ok [V]`, `edge_ok [E]` (bool), `start_node [V]` (where a walk
+    drawn to start at node n starts: n if kept, else the next kept node, wrapping round) and `trap_edges`, the edges
+    a walker could choose at a node of S that lead where it could never come back from (the ones the gap makes
+    unusable; transitions from nodes a walker only passes within the gap are unusable too, but were never a choice)."""
+
+    min_frames: int
+    node_ok: np.ndarray
+    edge_ok: np.ndarray
+    start_node: np.ndarray
+    trap_edges: int
+
+    @property
+    def complete(self) -> bool:
+        """Everything usable: the gap changes nothing on this graph."""
+        return bool(self.node_ok.all() and self.edge_ok.all())
 
 
 @dataclass
@@ -173,6 +206,14 @@ class MotionGraph:
             self._lazy["seg_out"] = out
         return self._lazy["seg_out"]
 
+    def gap_view(self, min_frames: int) -> GapView:
+        """The graph a walker with a minimum gap of `min_frames` frames between transitions can walk forever
+        (memoised per gap; see the module docstring)."""
+        key = ("gap", int(min_frames))
+        if key not in self._lazy:
+            self._lazy[key] = _gap_view(self, int(min_frames))
+        return self._lazy[key]
+
     # ---- networkx view ---------------------------------------------------------------------------------------
     def node_labels(self) -> list[tuple[str, int]]:
         """`(clip name, clip-local frame)` per node, the node keys of `to_networkx()`."""
@@ -212,6 +253,50 @@ class MotionGraph:
         g = nx.relabel_nodes(g, {n: f"{n[0]}:{n[1]}" for n in g.nodes})
         with atomic_path(path) as tmp:
             nx.write_graphml(g, tmp)
+
+
+def _gap_view(g: MotionGraph, min_frames: int) -> GapView:
+    n = g.n_nodes
+    tr = np.flatnonzero(g.edge_kind == TRANSITION)
+    if min_frames <= 0 or n == 0:
+        return GapView(max(min_frames, 0), np.ones(n, bool), np.ones(g.n_edges, bool), np.arange(n, dtype=np.int64), 0)
+    seg_out = g.segment_out_edge()
+    frame = np.asarray(g.node_frame, np.int64)
+    # Runs of nodes joined by segments (consecutive ids); node i + 1 continues i's run iff i has a segment out-edge.
+    run = np.concatenate([[0], np.cumsum(seg_out[:-1] < 0)]).astype(np.int64)
+    run_last = np.concatenate([np.flatnonzero(np.diff(run)), [n - 1]])  # last node of each run
+    span = int(frame.max()) + min_frames + 1
+    key = run * span + frame  # ascending: runs are contiguous, frames grow within a run
+    dst = np.asarray(g.edge_dst, np.int64)[tr]
+    src = np.asarray(g.edge_src, np.int64)[tr]
+    e = np.searchsorted(key, run[dst] * span + frame[dst] + min_frames, side="left")
+    e = np.where((e < n) & (run[np.minimum(e, n - 1)] == run[dst]), e, run_last[run[dst]])
+    seg = np.flatnonzero(g.edge_kind == SEGMENT)
+    rows = np.concatenate([np.asarray(g.edge_src, np.int64)[seg], src])
+    cols = np.concatenate([np.asarray(g.edge_dst, np.int64)[seg], e])
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    adj = sp.csr_matrix((np.ones(rows.shape[0], np.int8), (rows, cols)), shape=(n, n))
+    _, labels = connected_components(adj, directed=True, connection="strong")
+    sizes = np.bincount(labels)
+    best = np.flatnonzero(sizes == sizes.max())
+    big = int(best[0]) if best.shape[0] == 1 else int(labels[np.argmax(np.isin(labels, best))])
+    free = labels == big
+    if sizes[big] == 1 and not np.any((src == e) & free[src]):
+        free[:] = False  # no cycle at all (cannot happen on an SCC-pruned graph: every free state has a way on)
+    t_ok = free[src] & free[e]
+    # Kept: S, and each usable arrival's run from d up to e(d) (consecutive node ids).
+    cover = np.zeros(n + 1, np.int64)
+    np.add.at(cover, dst[t_ok], 1)
+    np.add.at(cover, e[t_ok] + 1, -1)
+    node_ok = free | (np.cumsum(cover[:-1]) > 0)
+    edge_ok = node_ok[g.edge_src] & node_ok[g.edge_dst]
+    edge_ok[tr] = t_ok
+    kept = np.flatnonzero(node_ok)
+    start = kept[np.searchsorted(kept, np.arange(n)) % kept.shape[0]] if kept.shape[0] else np.zeros(n, np.int64)
+    traps = int(np.count_nonzero(free[g.edge_src] & ~edge_ok))
+    return GapView(min_frames, node_ok, edge_ok, start.astype(np.int64), traps)
 
 
 def _unique_clip_names(names) -> list[str]:

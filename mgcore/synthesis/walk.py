@@ -23,9 +23,21 @@ of the walk; restarts and graph swaps do not reset it). At a node:
   uniformly (`rng.integers(deg)`); `policy="weighted"` picks with probability ∝ exp(−(D − min D)/σ) by inverse CDF
   on `rng.random()`, D the transition's distance (0 for playing on along the clip) and σ the mean D of the graph's
   transitions, so low-D transitions are favoured.
-After a transition edge `since = 0`; after a segment edge `since += ` its frames. `min_transition_s = 0` gives the
-walk of earlier versions exactly. The walk starts at a random node (`rng.integers(n_nodes)`) with identity world
+After a transition edge `since = 0`; after a segment edge `since += ` its frames. The walk starts at a random node
+(`rng.integers(n_nodes)`; a node it may not use, below, moves on to the next one it may) with identity world
 transform, `since = 0`. It is deterministic: the same graph, seed, policy and min_transition_s give the same frames.
+
+Walks that cannot be trapped. The random choice uses only the part of the graph a walker with this gap can walk
+forever (`MotionGraph.gap_view(min_frames)`, mgcore.synthesis.graph): the SCC pruning alone ignores the gap, and a
+short clip whose last node leads back 30 frames with a 1 s gap at 30 fps would repeat that one transition forever.
+And a transition is not taken more than `MAX_REPEAT` times in a row: a fourth pick of the transition just taken
+three times draws again among the node's other usable edges (`rng.integers(deg − 1)`, or the weighted draw over
+them). Only where the node offers nothing else is it repeated, counted in `forced_repeats` (with a warning, once).
+`repeat_stats()` reports the longest run, the forced repeats and the edges the gap made unusable (`trap_edges`).
+What changed against earlier versions: nothing on a graph where the gap traps nothing and no transition comes up a
+fourth time in a row (`min_transition_s = 0` still gives the walk of the versions before the gap); elsewhere the walk
+differs from the first avoided trap edge or repeat on. A node outside the usable part (reached under a controller,
+or after a graph swap) uses all its out-edges.
 
 Control
 -------
@@ -74,6 +86,7 @@ from mgcore.motion.kinematics import forward_kinematics, quat_mul, slerp, yaw_qu
 from mgcore.synthesis.graph import TRANSITION, MotionGraph
 
 POLICIES = ("uniform", "weighted")
+MAX_REPEAT = 3  # the most times one transition is taken in a row while the node offers another edge
 CHUNK = 16  # frames computed at once along a clip: bounds the cost of one next_frame()
 BLEND_BLOCK = 8  # blended frames (slerp + forward kinematics) computed at once by next_frame()
 
@@ -221,10 +234,14 @@ class Walker:
         self._prev_root: np.ndarray | None = None
         self._last_heading = 0.0
         self.transitions: list[TransitionRecord] = []
+        self._last_trans = -1  # the transition taken last and how many times in a row
+        self._run = 0
+        self._longest_run = 0
+        self._forced_repeats = 0
         if graph.is_empty:
             self._clip, self._frame = 0, int(self._ranges[0, 0])
         else:
-            n = int(self._rng.integers(graph.n_nodes))
+            n = self._random_node(graph)
             self._clip, self._frame = int(graph.node_clip[n]), int(graph.node_frame[n])
         if cleanup:
             self.cleanup = True
@@ -247,6 +264,15 @@ class Walker:
         if not self.transitions:
             return None
         return float(np.mean([t.D for t in self.transitions]))
+
+    def repeat_stats(self) -> dict:
+        """`longest_repeat` (the most times one transition was taken in a row), `forced_repeats` (takes beyond
+        MAX_REPEAT in a row because the node offered nothing else) and `trap_edges` (edges of the graph that would
+        lead a walker with this gap where it could never come back from, unused: `MotionGraph.gap_view`)."""
+        g = self._graph
+        traps = 0 if g.is_empty else g.gap_view(self.min_frames).trap_edges
+        return {"longest_repeat": self._longest_run, "forced_repeats": self._forced_repeats,
+                "trap_edges": traps}
 
     @property
     def min_transition_s(self) -> float:
@@ -445,16 +471,36 @@ class Walker:
         edges = order[ptr[node]:ptr[node + 1]]
         seg = int(g.segment_out_edge()[node])
         min_frames = self._min_frames_now()
-        forced = self._since < min_frames and seg >= 0  # too soon after the last blend: play on
         if self._controller is not None:
+            forced = self._since < min_frames and seg >= 0  # too soon after the last blend: play on
             allowed = np.array([seg], dtype=edges.dtype) if forced else edges
             e = int(self._controller.choose_edge(self._decision(node, min_frames), allowed))
             if e >= 0:
                 if e not in allowed:
                     raise ValueError(f"the controller chose edge {e}, which is not allowed at node {node}")
                 return e
-        if forced:
+        view = g.gap_view(min_frames)
+        if view.node_ok[node]:  # the random choice stays where the gap cannot trap it
+            edges = edges[view.edge_ok[edges]]
+            seg = seg if seg >= 0 and view.edge_ok[seg] else -1
+        if self._since < min_frames and seg >= 0:  # too soon after the last blend: play on
             return seg
+        e = self._draw(edges)
+        if g.edge_kind[e] == TRANSITION and int(g.edge_trans[e]) == self._last_trans and self._run >= MAX_REPEAT:
+            others = edges[edges != e]
+            if others.shape[0]:
+                e = self._draw(others)
+            else:
+                self._forced_repeats += 1
+                if self._forced_repeats == 1:
+                    import warnings
+
+                    warnings.warn(f"mg: the walk takes the transition at node {node} more than {MAX_REPEAT} times in "
+                                  "a row: the graph offers nothing else there", RuntimeWarning, stacklevel=2)
+        return e
+
+    def _draw(self, edges: np.ndarray) -> int:
+        """The random pick among `edges` (no draw for a single one): uniform or weighted by D."""
         if edges.shape[0] == 1:
             return int(edges[0])
         if self.policy == "uniform":
@@ -465,6 +511,10 @@ class Walker:
         cum = np.cumsum(w)
         return int(edges[min(int(np.searchsorted(cum, self._rng.random() * cum[-1], side="right")),
                              edges.shape[0] - 1)])
+
+    def _random_node(self, g: MotionGraph) -> int:
+        """A random start node among those the walker's gap lets it use (`MotionGraph.gap_view`)."""
+        return int(g.gap_view(self.min_frames).start_node[self._rng.integers(g.n_nodes)])
 
     def _min_frames_now(self) -> int:
         """The minimum gap (frames) at this node: the walker's own, or the one its controller asks for
@@ -522,6 +572,9 @@ class Walker:
         self.transitions.append(TransitionRecord(
             frame=self._emitted, from_clip=self._names[ca], from_frame=i - sa, to_clip=self._names[cb],
             to_frame=j - sb, D=float(g.trans_D[t]), lin=float(g.trans_lin[t]), ang=float(g.trans_ang[t])))
+        self._run = self._run + 1 if t == self._last_trans else 1
+        self._last_trans = t
+        self._longest_run = max(self._longest_run, self._run)
         self._clip, self._frame = cb, j + 1
         self._since = 0
         return chunk
@@ -534,7 +587,7 @@ class Walker:
             c = self._clip
             f = int(self._ranges[c, 0])
         else:
-            n = int(self._rng.integers(g.n_nodes))
+            n = self._random_node(g)
             c, f = int(g.node_clip[n]), int(g.node_frame[n])
         grp = self._group
         if self._last_root is None:

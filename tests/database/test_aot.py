@@ -68,8 +68,8 @@ def test_native_kernel_equals_the_jit_bit_for_bit(source, tmp_path):
 
 
 def test_object_needs_only_libm_and_traps_numbas_error_helpers():
-    obj, symbol, externals = aot.compile_object(toy_kernel, ARGS)
-    assert set(externals) <= {"atan2", "sqrt"}
+    obj, symbol, runtime, externals = aot.compile_object(toy_kernel, ARGS)
+    assert set(externals) <= {"atan2", "sqrt"} and set(runtime) <= {"NRT_MemInfo_call_dtor"}  # no allocator
     assert symbol.startswith("cfunc.") and obj[:4] == b"\x7fELF"
     with pytest.raises(ValueError, match="do not match"):
         aot.compile_object(toy_kernel, ARGS[:-1])
@@ -150,3 +150,72 @@ def test_wrong_arguments_are_refused_before_the_call(bad, source, tmp_path):
         args = args[:-1]
     with pytest.raises(TypeError, match="takes 8 arguments" if bad == "count" else "must be a C-contiguous"):
         kernel(*args)
+
+
+@nb.njit(error_model="numpy")
+def allocating_kernel(x, k, out):  # pragma: no cover
+    """Allocates (np.empty, argsort) and returns two values, as the planner's and the sweep's kernels do."""
+    t = np.empty(x.shape[0])
+    for i in range(x.shape[0]):
+        t[i] = math.sin(x[i]) * k
+    order = np.argsort(t)
+    for i in range(out.shape[0]):
+        out[i] = t[order[i]]
+    return order[0], order.shape[0]
+
+
+ALLOC_SIGNATURE = "x: f8[1]; k: f8; out: f8[1] -> i8 i8"
+
+
+def test_registered_kernel_allocates_returns_and_equals_the_jit(source, tmp_path):
+    kernel = aot.Kernel("alloc", allocating_kernel, ALLOC_SIGNATURE, sources=(source,))
+    native = kernel.native(installed=str(tmp_path / "none"), cache=str(tmp_path))
+    head = json.loads((tmp_path / ("alloc" + aot.SUFFIX)).read_bytes().split(b"\n", 1)[0])
+    assert "NRT_MemInfo_alloc_aligned" in head["runtime"] and head["returns"] == ["i8", "i8"]
+    for seed in range(3):
+        x = np.random.default_rng(seed).normal(size=200)
+        got, want = np.zeros(50), np.zeros(50)
+        assert native(x, 1.5, got) == allocating_kernel(x, 1.5, want)
+        assert got.tobytes() == want.tobytes()
+    assert kernel(x, 1.5, got) == allocating_kernel(x, 1.5, want)  # a call resolves it once
+
+
+def test_registered_kernel_installed_file_stale_file_and_changed_signature(source, tmp_path, monkeypatch):
+    installed = tmp_path / "installed"
+    kernel = aot.Kernel("alloc", allocating_kernel, ALLOC_SIGNATURE, sources=(source,))
+    path = kernel.compile_to(str(installed))
+    assert kernel.installed_path(str(installed)) == path
+    monkeypatch.setattr(aot, "compile_object", lambda *a: pytest.fail("compiled although the installed file fits"))
+    kernel.native(installed=str(installed), cache=str(tmp_path / "cache"))
+    monkeypatch.undo()
+    with open(source, "a") as f:  # an edit to the kernel's source: the installed file no longer fits
+        f.write("version 2\n")
+    assert kernel.installed_path(str(installed)) is None
+    compiled = []
+    real = aot.compile_object
+    monkeypatch.setattr(aot, "compile_object", lambda *a: compiled.append(1) or real(*a))
+    kernel.native(installed=str(installed), cache=str(tmp_path / "cache"))
+    assert compiled == [1] and list((tmp_path / "cache").glob("alloc" + aot.SUFFIX))
+    # A signature that no longer fits the function (its parameters changed): numba's JIT, with a warning.
+    changed = aot.Kernel("alloc2", allocating_kernel, "x: f8[1]; out: f8[1] -> i8 i8", sources=(source,))
+    with pytest.warns(RuntimeWarning, match="do not match"):
+        assert changed.resolve() is allocating_kernel
+    x, got, want = np.arange(5.0), np.zeros(5), np.zeros(5)
+    assert changed(x, 2.0, got) == allocating_kernel(x, 2.0, want)
+
+
+def test_signature_returns_must_be_known_and_alike():
+    assert aot.returns_of(" i8 i8 ") == ("i8", "i8") and aot.returns_of("") == ()
+    for bad in ("i8 f8", "f2"):
+        with pytest.raises(ValueError, match="return types"):
+            aot.returns_of(bad)
+
+
+def test_install_backend_compiles_every_registered_kernel(tmp_path, monkeypatch):
+    """mgcore._install finds the `Kernel`s of aot.KERNEL_MODULES (the distance, planner, walk and skate kernels)."""
+    from mgcore import _install
+
+    names = []
+    monkeypatch.setattr(aot.Kernel, "compile_to", lambda self, folder: names.append(self.name) or folder)
+    assert _install.compile_kernels(str(tmp_path)) == [str(tmp_path)] * 4
+    assert sorted(names) == ["beam_search", "candidate_rows", "walk_kernel", "walk_skate"]

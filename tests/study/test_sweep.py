@@ -158,13 +158,33 @@ def test_walk_kernel_reports_a_short_random_stream(g105):
     graph = build_graph(db, group, "pointcloud", 0.03, 0, 0)
     tab = WalkTables.from_graph(graph)
     out = np.empty(1801, np.int64)
-    args = (tab.n_nodes, tab.ptr, tab.order, tab.edge_kind, tab.edge_dst, tab.edge_trans, tab.edge_frames, tab.edge_d,
-            tab.seg_out, 0, False, tab.sigma, 1800, out)
+    start, ptr, order, seg = tab.for_gap(0)
+    args = (tab.n_nodes, start, ptr, order, tab.edge_kind, tab.edge_dst, tab.edge_trans, tab.edge_frames, tab.edge_d,
+            seg, 0, False, tab.sigma, 3, 1800, out, np.zeros(2, np.int64))
     assert _walk_kernel(np.random.default_rng(0).bit_generator.random_raw(2), *args) == -1
     full = _walk_kernel(np.random.default_rng(0).bit_generator.random_raw(2000), *args)
     edges = out[:full]
     trans = tab.edge_trans[edges[tab.edge_kind[edges] == 1]]
     assert full > 0 and np.array_equal(trans, simulate_transitions(graph, 0, 1800, min_transition_s=0.0))
+
+
+@pytest.mark.parametrize("policy", ["uniform", "weighted"])
+def test_path_only_walks_equal_the_walker_where_the_gap_traps_and_repeats(cmu_short_db, policy):
+    """On short real clips the gap view drops trap edges and the repeat rule draws again: the numba walk makes the
+    same choices as the Walker there too."""
+    from mgcore.synthesis.graph import build_graph
+
+    group, db = cmu_short_db
+    graph = build_graph(db, group)
+    for seed in (0, 3):
+        walker = Walker(graph, seed=seed, policy=policy)
+        walker.take(1800)
+        ref = [(t.from_frame, t.to_frame) for t in walker.transitions]
+        idx = simulate_transitions(graph, seed, 1800, policy)
+        starts = np.asarray(group.clip_ranges)[:, 0]
+        clip = np.asarray(group.clip_index)
+        a, b = graph.trans_a[idx], graph.trans_b[idx]
+        assert list(zip((a - starts[clip[a]]).tolist(), (b - starts[clip[b]]).tolist())) == ref
 
 
 def test_empty_graph_walk_takes_no_transition(g105):
@@ -613,3 +633,26 @@ def test_experiment_markdown_states_the_answer_with_intervals(g105):
                 "games105: no verdict changes", "## The report's claims at a glance", "## Graph model", "landed: all"):
         assert key in text
     assert "[" in text.split("## The report's numbers against mg's")[1]  # intervals beside the report's numbers
+
+
+def test_walk_and_skate_machine_code_equals_numbas_jit(cmu_short_db, monkeypatch):
+    """The sweep's walk and foot skate kernels run as machine code compiled at install (sweep.WALK_KERNEL,
+    replay_quality.WALK_SKATE; mgcore.database.aot): on the calls a sweep's walks make, both policies, with and
+    without the gap, they return and write what numba's JIT does, bit for bit."""
+    from mgcore.study import replay_quality, sweep
+    from mgcore.study.replay_quality import SkateTables
+    from mgcore.study.sweep import walk_parts
+    from mgcore.synthesis.graph import build_graph
+    from tests.aot_helpers import assert_native_equals_jit, record_calls
+
+    group, db = cmu_short_db
+    walks = record_calls(monkeypatch, sweep.WALK_KERNEL)
+    skates = record_calls(monkeypatch, replay_quality.WALK_SKATE)
+    graph = build_graph(db, group)
+    skate = SkateTables(group, db.window, db.candidates["pointcloud"])
+    for policy in ("uniform", "weighted"):
+        for gap in (0.0, 1.0):
+            walk_parts(graph, [0, 5], 1800, policy, min_transition_s=gap, skate=skate)
+    assert len(walks) == len(skates) == 8
+    assert_native_equals_jit(sweep.WALK_KERNEL, walks)
+    assert_native_equals_jit(replay_quality.WALK_SKATE, skates)

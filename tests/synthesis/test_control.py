@@ -479,3 +479,19 @@ def test_controllers_on_an_empty_graph_defer_to_the_clip(games105_db):
     w = Walker(g, seed=0)
     w.set_controller(c)
     assert len(w.take(50)) == 50 and c.route_xz().shape == (0, 2) and c.stats()["decisions"] == 0
+
+
+def test_beam_search_machine_code_equals_numbas_jit(builtin_graph, monkeypatch):
+    """The planner's beam search runs as machine code compiled at install (control.BEAM_SEARCH, mgcore.database.aot):
+    on the calls a path, a goal and a steer walk make, it returns and writes what numba's JIT does, bit for bit."""
+    from tests.aot_helpers import assert_native_equals_jit, record_calls
+
+    _, graph = builtin_graph
+    calls = record_calls(monkeypatch, control.BEAM_SEARCH)
+    for mode, target in (("path", {"path_xz": [[0, 0], [4, 0], [4, 4]]}), ("goal", {"goal_xz": [-3.0, -2.0]}),
+                         ("steer", {"direction_xz": [0.0, -1.0]})):
+        walker = Walker(graph, seed=1, min_transition_s=0.5)
+        walker.set_controller(control.Controller(graph, mode, **target))
+        walker.take(150)
+    assert len(calls) > 10
+    assert_native_equals_jit(control.BEAM_SEARCH, calls[:: max(1, len(calls) // 12)])

@@ -305,3 +305,88 @@ def test_graph_module_does_not_import_the_walker():
     names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
     assert "mgcore.synthesis.walk" not in names
+
+
+# ---- walking with a minimum gap (gap_view) --------------------------------------------------------------------
+
+# Two clips of 100 frames, k = 10: A60 → B10, B80 → A30, and a trap at B's end: B88 → B63, 25 frames back. With a gap
+# of 20 or 30 frames a walker arriving at B63 must play on past B80 to B88, whose only edge leads back to B63.
+TRAP_PAIRS = [(A + 60, B + 9), (B + 80, A + 29), (B + 88, B + 62)]
+
+
+def trap_graph():
+    group = make_group([100, 100])
+    return build_graph(make_db(10, make_table(TRAP_PAIRS)), group, "pointcloud", pc=0.01, lin=0, ang=0)
+
+
+def test_gap_view_drops_the_way_into_a_loop_the_gap_cannot_leave():
+    g = trap_graph()
+    frames = {int(f): n for n, f in enumerate(g.node_frame)}
+    assert sorted(frames) == [A + 30, A + 60, B + 10, B + 63, B + 80, B + 88]  # the SCC alone keeps the trap
+    assert g.gap_view(0).complete and g.gap_view(10).complete  # 17 frames after B63 the walker may leave at B80
+    for gap in (20, 30):
+        v = g.gap_view(gap)
+        assert not v.node_ok[frames[B + 88]] and v.node_ok.sum() == 5
+        into = [e for e in range(g.n_edges) if g.edge_dst[e] == frames[B + 88]]
+        assert len(into) == 1 and not v.edge_ok[into[0]] and v.trap_edges == 1
+        assert v.start_node[frames[B + 88]] == frames[A + 30]  # wraps round to the first kept node
+        assert v.edge_ok[g.edge_src != frames[B + 88]].sum() == g.n_edges - 2
+    assert g.gap_view(30) is g.gap_view(30)  # memoised
+
+
+def _walker_states(g, view, m):
+    """The states (node, min(since, m)) a Walker with gap m reaches from every start, and their successors."""
+    ptr, order = g.out_edges()
+    seg_out = g.segment_out_edge()
+    frames = g.node_frame
+    succ = {}
+    todo = [(int(view.start_node[n]), 0) for n in range(g.n_nodes)]
+    while todo:
+        state = todo.pop()
+        if state in succ:
+            continue
+        n, since = state
+        edges = order[ptr[n]:ptr[n + 1]]
+        seg = int(seg_out[n])
+        if view.node_ok[n]:
+            edges = edges[view.edge_ok[edges]]
+            seg = seg if seg >= 0 and view.edge_ok[seg] else -1
+        if since < m and seg >= 0:
+            edges = [seg]
+        nxt = []
+        for e in np.asarray(edges).tolist():
+            d = int(g.edge_dst[e])
+            s = 0 if g.edge_kind[e] == 1 else min(m, since + int(frames[d] - frames[n]))
+            nxt.append((d, s))
+        succ[state] = nxt
+        todo.extend(nxt)
+    return succ
+
+
+@settings(max_examples=60, deadline=None)
+@given(random_tables(), st.integers(0, 12))
+def test_a_walker_on_the_gap_view_can_always_reach_every_kept_choice(case, m):
+    """Brute force over the walker's states (node, frames since the last transition): from every state a walk can
+    reach, it can go on and reach every node of S again (no trap), and with m = 0 the view keeps everything."""
+    group, db, pc = case
+    g = build_graph(db, group, "pointcloud", pc, 0, 0)
+    if g.is_empty:
+        return
+    view = g.gap_view(m)
+    assert view.complete or m > 0
+    succ = _walker_states(g, view, m)
+    reach = {}
+    for state in succ:
+        seen, todo = set(), [state]
+        while todo:
+            x = todo.pop()
+            if x in seen:
+                continue
+            seen.add(x)
+            assert succ[x], f"dead end at {x}"
+            todo.extend(succ[x])
+        reach[state] = {n for n, _ in seen}
+    # Nodes where some reachable walk is free to choose: every reachable state can get back to each of them.
+    chosen = {n for (n, s) in succ if s >= m}
+    for state, nodes in reach.items():
+        assert chosen <= nodes, f"from {state} the walk can never reach {sorted(chosen - nodes)} again"

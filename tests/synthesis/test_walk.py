@@ -568,3 +568,23 @@ def test_cli_walk_cleans_the_feet_by_default(shared_bvh, tmp_path, capsys):
     q, q0 = clean["quality"], raw["quality"]
     assert q["foot_skate_m_s"] < q0["foot_skate_m_s"] and q["foot_skate_blend_m_s"] < q0["foot_skate_blend_m_s"]
     assert q["foot_skate_m_s"] <= 1.3 * q["source_foot_skate_m_s"] + 0.01
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_walks_on_short_real_clips_are_never_trapped(cmu_short_db, policy):
+    """Eleven 2 s CMU walks: the SCC-pruned graph has loops the 1 s gap cannot leave (a walker that ignored the gap
+    took one transition ~100 times in a row in 120 s, every seed). On the gap view, 120 s walks repeat a transition at
+    most MAX_REPEAT times in a row, and keep taking transitions."""
+    from mgcore.synthesis.walk import MAX_REPEAT
+
+    group, db = cmu_short_db
+    graph = build_graph(db, group)
+    assert graph.gap_view(30).trap_edges > 0 and graph.gap_view(0).complete
+    for seed in range(4):
+        walker = Walker(graph, seed=seed, policy=policy)
+        walker.take(120 * 30)
+        stats = walker.repeat_stats()
+        assert stats["longest_repeat"] <= MAX_REPEAT and stats["forced_repeats"] == 0
+        assert stats["trap_edges"] == graph.gap_view(30).trap_edges
+        taken = {(t.from_clip, t.from_frame, t.to_clip, t.to_frame) for t in walker.transitions}
+        assert len(walker.transitions) > 60 and len(taken) > 20  # it walks the graph, not one loop
