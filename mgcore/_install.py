@@ -20,30 +20,39 @@ from setuptools import build_meta as _setuptools
 from setuptools.build_meta import *  # noqa: F403 (every other PEP 517 hook is setuptools')
 
 
+def registered_kernels() -> list:
+    """Every `aot.Kernel` of the modules in `aot.KERNEL_MODULES` (a module that fails to import is reported and
+    skipped)."""
+    from mgcore.database import aot
+
+    kernels = []
+    for name in aot.KERNEL_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except Exception as exc:  # noqa: BLE001 (never fail the install for this: the JIT fallback still works)
+            print(f"mg: could not import {name} to compile its kernels ({exc})", file=sys.stderr)
+            continue
+        kernels.extend(k for k in vars(module).values() if isinstance(k, aot.Kernel))
+    return kernels
+
+
 def compile_kernels(folder: str | None = None) -> list[str]:
     """Compile every registered kernel into `folder` (default: the installed folder); returns the files written."""
     from mgcore.database import aot
 
     folder = folder or aot.INSTALLED
     written = []
-    for name in aot.KERNEL_MODULES:
+    for kernel in registered_kernels():
+        t0 = time.perf_counter()
         try:
-            module = importlib.import_module(name)
-            kernels = [k for k in vars(module).values() if isinstance(k, aot.Kernel)]
-        except Exception as exc:  # noqa: BLE001 (never fail the install for this: the JIT fallback still works)
-            print(f"mg: could not import {name} to compile its kernels ({exc})", file=sys.stderr)
+            path = kernel.compile_to(folder)
+        except Exception as exc:  # noqa: BLE001
+            print(f"mg: could not compile the kernel {kernel.name} ahead of time ({exc}); the first run compiles "
+                  "it instead", file=sys.stderr)
             continue
-        for kernel in kernels:
-            t0 = time.perf_counter()
-            try:
-                path = kernel.compile_to(folder)
-            except Exception as exc:  # noqa: BLE001
-                print(f"mg: could not compile the kernel {kernel.name} ahead of time ({exc}); the first run compiles "
-                      "it instead", file=sys.stderr)
-                continue
-            written.append(path)
-            print(f"mg: compiled the kernel {kernel.name} ahead of time in {time.perf_counter() - t0:.1f} s: {path}",
-                  file=sys.stderr)
+        written.append(path)
+        print(f"mg: compiled the kernel {kernel.name} ahead of time in {time.perf_counter() - t0:.1f} s: {path}",
+              file=sys.stderr)
     return written
 
 

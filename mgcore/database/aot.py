@@ -352,17 +352,19 @@ class Kernel:
         save(path, *compile_kernel(self.function, self.args, self.fingerprint(), self.returns))
         return path
 
-    def installed_path(self, folder: str = INSTALLED) -> str | None:
-        """The path of the kernel file in `folder` if it fits this process and is whole, else None."""
-        path = kernel_path(folder, self.name)
+    def installed_path(self, folder: str | None = None) -> str | None:
+        """The path of the kernel file in `folder` (default `INSTALLED`) if it fits this process and is whole, else
+        None."""
+        path = kernel_path(folder or INSTALLED, self.name)
         return path if read(path, self.fingerprint()) is not None else None
 
-    def native(self, installed: str = INSTALLED, cache: str | None = None) -> NativeKernel:
-        """The kernel as machine code (`native_kernel`), without the JIT fallback."""
-        return native_kernel(self.name, self.function, self.args, self.sources, installed,
+    def native(self, installed: str | None = None, cache: str | None = None) -> NativeKernel:
+        """The kernel as machine code (`native_kernel`; folders default to `INSTALLED` and `cache_dir()`), without
+        the JIT fallback."""
+        return native_kernel(self.name, self.function, self.args, self.sources, installed or INSTALLED,
                              cache if cache is not None else cache_dir(), self.returns)
 
-    def resolve(self, installed: str = INSTALLED):
+    def resolve(self, installed: str | None = None):
         """What a call runs: the native kernel, or numba's JIT dispatcher (with a warning) if it cannot be had."""
         if self._resolved is None:
             try:
