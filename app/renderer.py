@@ -242,10 +242,12 @@ class SceneRenderer:
 
     # -- drawing -------------------------------------------------------------------------------------------------
     def render(self, fbo, size: tuple[int, int], camera: OrbitCamera, model: CharacterModel | None,
-               frame: SceneFrame | None) -> None:
+               frame: SceneFrame | None, mark=None) -> None:
         """Draw into `fbo` (ctx.screen or an offscreen framebuffer) over the viewport (0, 0, *size).
-        Without a model (data still loading) only the ground is drawn."""
+        Without a model (data still loading) only the ground is drawn. `mark(phase)`, if given, is called after each
+        phase ("upload", "shadow", "clear", "ground", "shadow patch", "meshes"; bench/viewer_fps.py --phases)."""
         ctx = self.ctx
+        mark = mark or (lambda phase: None)
         if model is None or frame is None:
             for mesh in self._meshes:
                 mesh.count = 0
@@ -255,6 +257,7 @@ class SceneRenderer:
             self._upload(model, frame)
             focus = np.asarray(frame.joint_pos_m, float)[0]
         light_vp = self._light_view_proj(focus)
+        mark("upload")
 
         # Shadow pass: only the body casts a shadow, and its capsules alone give the silhouette (the joint spheres
         # sit inside them).
@@ -269,11 +272,13 @@ class SceneRenderer:
         # rasteriser (Mesa llvmpipe) flush and wait in the middle of the main pass, rasterising the ground on its
         # own and then reloading the colour and depth tiles for the rest (0.5-1 ms a frame at 1280x720).
         ctx.finish()
+        mark("shadow")
 
         # Main pass.
         fbo.use()
         ctx.viewport = (0, 0, size[0], size[1])
         fbo.clear(*SKY, 1.0, depth=1.0)
+        mark("clear")
         aspect = size[0] / max(size[1], 1)
         view_proj = camera.view_proj(aspect)
         eye = camera.eye()
@@ -284,7 +289,13 @@ class SceneRenderer:
         _set(g, "u_center", tuple(np.round(focus[[0, 2]] / 10.0) * 10.0))
         _set(g, "u_fog_start", 25.0)
         _set(g, "u_fog_end", 0.9 * GROUND_HALF_SIZE_M)
+        # The ground, nearly the whole screen, skips the depth test and writes no depth (a fifth of its cost on
+        # llvmpipe): nothing is behind it, and the meshes hide their own parts below the floor (mesh.glsl), which
+        # is what the ground's depth did for a camera above it.
+        ctx.disable(ctx.DEPTH_TEST)
         self.ground_vao.render(ctx.TRIANGLE_STRIP)
+        ctx.enable(ctx.DEPTH_TEST)
+        mark("ground")
         if self._joint_instances:
             sp = self.shadow_prog
             _set(sp, "u_view_proj", gl_bytes(view_proj))
@@ -295,11 +306,13 @@ class SceneRenderer:
             ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
             self.shadow_vao.render(ctx.TRIANGLE_STRIP)
             ctx.disable(ctx.BLEND)
+        mark("shadow patch")
 
         color_prog = self._mesh_programs[0]
         _set(color_prog, "u_view_proj", gl_bytes(view_proj))
         _set(color_prog, "u_light_dir", tuple(LIGHT_DIR))
         _set(color_prog, "u_eye", tuple(eye))
+        _set(color_prog, "u_below_floor_hidden", True)
         ctx.enable(ctx.CULL_FACE)
         self.capsules.draw(0)
         self.spheres.draw(0)
@@ -307,13 +320,15 @@ class SceneRenderer:
         ctx.disable(ctx.CULL_FACE)  # open cylinders are seen from inside at their ends
         self.cylinders.draw(0)
         self.trail.draw(0)
-        # Overlays on top: convex shapes with back faces culled need no depth test.
+        # Overlays on top: convex shapes with back faces culled need no depth test (nor the floor's).
         ctx.disable(ctx.DEPTH_TEST)
+        _set(color_prog, "u_below_floor_hidden", False)
         ctx.enable(ctx.CULL_FACE)
         self.top_cylinders.draw(0)
         self.top_cones.draw(0)
         self.top_spheres.draw(0)
         ctx.disable(ctx.CULL_FACE)
+        mark("meshes")
 
     def release(self) -> None:
         for mesh in self._meshes:

@@ -10,7 +10,13 @@
    direction every frame (a `mg view --script` of steer actions turning once every 6 s, what held keys under an
    orbiting camera ask), and the walker's cost per frame with the steering controller deciding at each node.
 
-    python bench/viewer_fps.py [DIR] [--frames 600] [--steer]
+4. With --phases: in process, offscreen through EGL at 1280x720 (the recorder's way, no window), the CPU time per
+   frame of each phase — the walk (session.update), the scene frame, the instance upload, the shadow pass, the clear,
+   the ground, the shadow patch, the meshes, the UI — each finished on llvmpipe before the next starts, as wall and
+   process CPU milliseconds (all threads: llvmpipe's rasterisers included), so that a loaded machine still shows
+   where a frame's work goes.
+
+    python bench/viewer_fps.py [DIR] [--frames 600] [--steer] [--phases]
 """
 
 from __future__ import annotations
@@ -124,6 +130,72 @@ def walker_cost(data_dir: str, n: int = 3000, steer: bool = False) -> dict:
     return {"walker_ms_per_frame": per_frame, "transitions": len(walker.transitions), "frames": n, "steer": steer}
 
 
+def phase_profile(data_dir: str, frames: int = 300, steer: bool = True, size=(1280, 720)) -> dict:
+    """Mean wall and CPU ms per frame of each phase of a viewer frame (see the module docstring, item 4)."""
+    from imgui_bundle import imgui, implot
+
+    from app.camera import OrbitCamera
+    from app.imgui_renderer import ImGuiRenderer
+    from app.loader import load_data
+    from app.record import apply_action, create_egl_context
+    from app.renderer import SceneRenderer
+    from app.session import WalkSession
+    from app.state import AppState
+    from app.ui import draw_ui
+
+    ctx = create_egl_context()
+    data = load_data(Path(data_dir))
+    state = AppState(mode="hybrid", show_ui=True)
+    session = WalkSession(state, data, threaded=False)
+    scene = SceneRenderer(ctx)
+    w, h = size
+    fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer((w, h))], depth_attachment=ctx.depth_renderbuffer((w, h)))
+    imgui.create_context()
+    implot.create_context()
+    io = imgui.get_io()
+    io.set_ini_filename(None)
+    io.display_size = (w, h)
+    io.delta_time = 1.0 / 60
+    ui = ImGuiRenderer(ctx)
+    camera = OrbitCamera()
+    camera.snap_to(session.camera_focus())
+    script = steer_script(frames) if steer else []
+    wall: dict[str, list[float]] = {}
+    cpu: dict[str, list[float]] = {}
+    clock = [0.0, 0.0]
+
+    def mark(phase: str) -> None:
+        ctx.finish()
+        t, c = time.perf_counter(), time.process_time()
+        wall.setdefault(phase, []).append((t - clock[0]) * 1e3)
+        cpu.setdefault(phase, []).append((c - clock[1]) * 1e3)
+        clock[0], clock[1] = t, c
+
+    for i in range(frames):
+        if script:
+            apply_action(state, script[i])
+        clock[0], clock[1] = time.perf_counter(), time.process_time()
+        session.update(1.0 / 60)
+        camera.update_follow(session.camera_focus(), 1.0 / 60)
+        mark("walk")
+        frame = session.scene_frame()
+        mark("scene frame")
+        scene.render(fbo, size, camera, data.model, frame, mark=mark)
+        imgui.new_frame()
+        draw_ui(state, w, h, None)
+        imgui.render()
+        ui.render(imgui.get_draw_data(), fbo)
+        mark("ui")
+    session.close()
+    skip = min(30, frames // 4)   # warm-up: first plans, first uploads
+    out = {"frames": frames - skip, "steer": steer, "renderer": ctx.info["GL_RENDERER"],
+           "wall_ms": {k: float(np.mean(v[skip:])) for k, v in wall.items()},
+           "cpu_ms": {k: float(np.mean(v[skip:])) for k, v in cpu.items()}}
+    out["wall_ms_total"] = float(sum(out["wall_ms"].values()))
+    out["cpu_ms_total"] = float(sum(out["cpu_ms"].values()))
+    return out
+
+
 def rebuild_latency(data_dir: str, trials: int = 20) -> dict:
     from app import ui
     from app.loader import load_data
@@ -151,7 +223,18 @@ def main() -> int:
     ap.add_argument("dir", nargs="?", default=str(DEFAULT_DIR))
     ap.add_argument("--frames", type=int, default=600)
     ap.add_argument("--steer", action="store_true", help="steer the character, a new direction every frame")
+    ap.add_argument("--phases", action="store_true", help="only the per-phase profile (EGL, offscreen)")
     args = ap.parse_args()
+    if args.phases:
+        prof = phase_profile(args.dir, args.frames, args.steer)
+        print(f"{prof['renderer']}, {os.cpu_count()} CPUs, 1280x720 offscreen, {prof['frames']} frames"
+              + (", steering" if args.steer else "") + f", load average {os.getloadavg()[0]:.1f}")
+        print(f"  {'phase':14s} {'wall ms':>8s} {'CPU ms':>8s}")
+        for k in prof["wall_ms"]:
+            print(f"  {k:14s} {prof['wall_ms'][k]:8.2f} {prof['cpu_ms'][k]:8.2f}")
+        print(f"  {'frame':14s} {prof['wall_ms_total']:8.2f} {prof['cpu_ms_total']:8.2f}")
+        print(json.dumps(prof))
+        return 0
     win = window_fps(args.dir, args.frames, steer_script(args.frames) if args.steer else None)
     walk = walker_cost(args.dir, steer=args.steer)
     lat = rebuild_latency(args.dir)

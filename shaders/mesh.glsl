@@ -34,11 +34,13 @@ in vec3 v_world;
 in vec4 v_color;
 uniform vec3 u_light_dir;   // unit vector towards the light
 uniform vec3 u_eye;
+uniform bool u_below_floor_hidden;  // the ground writes no depth: hide what lies under it here (the camera is above)
 out vec4 f_color;
 void main() {
 #if defined DEPTH_ONLY
     f_color = vec4(1.0);
 #else
+    if (u_below_floor_hidden && v_world.y < 0.0) discard;
     vec3 n = normalize(v_normal);
     float diffuse = max(dot(n, u_light_dir), 0.0);
     // Hemisphere ambient: sky above, warm ground bounce below.
