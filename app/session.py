@@ -7,6 +7,7 @@ the session's mgcore.pipeline, and the average transition distance is the mean D
 
 from __future__ import annotations
 
+import contextlib
 import threading
 
 import numpy as np
@@ -15,6 +16,7 @@ from app.control_session import ControlDriver, control_overlays
 from app.live_quality import LIVE_WINDOW, RECORD_EVERY, FrameRing, LiveQuality
 from app.scene import L_COLOR, P_COLOR, SceneFrame
 from app.state import AppState
+from app.walk_ahead import WalkAhead
 
 MAX_FRAMES_PER_UPDATE = 8   # after a stall, catch up at most this many motion frames (no spiral of death)
 HISTORY = 300               # frames kept for stepping back while paused
@@ -142,8 +144,10 @@ class WalkSession:
     """The walker on the current graph, its clock, history, trail and transition markers."""
 
     def __init__(self, state: AppState, data, *, threaded: bool, smooth: bool = True,
-                 quality_frames: int = LIVE_WINDOW, live_quality: bool = True):
+                 quality_frames: int = LIVE_WINDOW, live_quality: bool = True, walk_ahead: int = 0):
         self.state, self.data = state, data
+        self._walk_ahead = int(walk_ahead)   # the viewer: frames made ahead on a background thread (app.walk_ahead)
+        self._ahead: WalkAhead | None = None
         self.smooth = smooth   # interpolate between motion frames when rendering faster than the motion's fps
         self.group = data.group
         self.threaded = threaded
@@ -203,9 +207,12 @@ class WalkSession:
         s = self.state
         from mgcore.synthesis.walk import Walker
 
+        if self._ahead is not None:
+            self._ahead.close()
         self.walker = Walker(self.graph, seed=s.seed, min_transition_s=s.min_transition_s, cleanup=s.cleanup)
         self._walker_options_version = s.walker_options_version
         self.control.attach(self.walker, self.graph)   # before the first frame: the controller picks its first edge
+        self._ahead = WalkAhead(self.walker, self._walk_ahead) if self._walk_ahead > 0 else None
         self.fps = float(self.group.fps)
         self._clock = 0.0                   # motion frames owed (fractional), advanced by wall time × speed
         n_j = len(self.group.skeleton.names)
@@ -237,8 +244,9 @@ class WalkSession:
             self._new_walker()
         if s.walker_options_version != self._walker_options_version:   # take effect at the walker's next node/frame
             self._walker_options_version = s.walker_options_version
-            self.walker.min_transition_s = s.min_transition_s
-            self.walker.cleanup = s.cleanup
+            with self._walker_lock():
+                self.walker.min_transition_s = s.min_transition_s
+                self.walker.cleanup = s.cleanup
         if s.graph_params_version != self._requested_version:
             self._requested_version = s.graph_params_version
             self.builder.request(s.graph_params_version, s.graph_params())
@@ -247,8 +255,9 @@ class WalkSession:
             version, graph, err = done
             if graph is not None:
                 self.graph = graph
-                self.walker.swap_graph(graph)   # takes effect at the walker's next node
-                self.control.on_graph_swap(graph)
+                with self._walker_lock():
+                    self.walker.swap_graph(graph)   # takes effect at the walker's next node
+                    self.control.on_graph_swap(graph)
                 self._publish_stats(graph, version)
                 s.error_message = ""
             else:
@@ -276,7 +285,8 @@ class WalkSession:
                 self._forward()
             stepped = n
         # New goals, paths, directions; then the route, target and error to show.
-        self.control.update(self._hist_root[self._cursor % HISTORY][[0, 2]])
+        with self._walker_lock():
+            self.control.update(self._hist_root[self._cursor % HISTORY][[0, 2]])
         self._update_live_state()
         return stepped
 
@@ -286,8 +296,12 @@ class WalkSession:
         else:
             self._pull()
 
+    def _walker_lock(self):
+        """Held while the main thread changes the walker or its controller (a no-op when walking in step)."""
+        return self._ahead.lock if self._ahead is not None else contextlib.nullcontext()
+
     def _pull(self) -> None:
-        fr = self.walker.next_frame()
+        fr = self._ahead.next_frame() if self._ahead is not None else self.walker.next_frame()
         h = self._n_emitted % HISTORY
         self._hist_pos[h] = fr.world_pos_m
         start = int(self.group.clip_ranges[fr.clip, 0])
@@ -417,6 +431,8 @@ class WalkSession:
         return self._heat
 
     def close(self) -> None:
+        if self._ahead is not None:
+            self._ahead.close()
         self.builder.close()
         if self.live is not None:
             self.live.close()

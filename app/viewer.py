@@ -25,6 +25,7 @@ from app.state import AppState
 DISPLAY_HINT = ("no display: the viewer needs a window (set DISPLAY, run it on a desktop or under `xvfb-run mg view`,"
                 " or record headless with `mg record`)")
 GL_HINT = "install the system OpenGL packages libgl1 libegl1 (Mesa)"
+WALK_AHEAD = 2   # walk frames made ahead on a background thread (app.walk_ahead): re-plans and cleanup off the frame
 
 
 class ViewerError(Exception):
@@ -194,7 +195,7 @@ def run_viewer(opts: ViewerOptions, log=print) -> int:
                     if session is not None:
                         session.close()
                     state.error_message = ""
-                    session = WalkSession(state, loader.data, threaded=True)
+                    session = WalkSession(state, loader.data, threaded=True, walk_ahead=WALK_AHEAD)
                     camera.snap_to(session.camera_focus())
                     last_t = time.perf_counter()   # the walk starts now, not when loading started
                 state.loading = False

@@ -588,3 +588,28 @@ def test_walker_options_from_the_control_panel_reach_the_same_walk(games105_data
         assert walker.cleanup is False and walker.min_transition_s == 2.5
     finally:
         session.close()
+
+
+def test_walk_ahead_gives_the_frames_of_the_walk_in_step(games105_data):
+    """The viewer's walk made ahead on a background thread (app.walk_ahead) hands out the very frames the walker makes
+    in step, and a steering request under its lock still reaches the walk."""
+    from app.session import WalkSession
+    from app.state import AppState
+
+    ref_state, state = AppState(mode="hybrid"), AppState(mode="hybrid")
+    ref = WalkSession(ref_state, games105_data, threaded=False)
+    ahead = WalkSession(state, games105_data, threaded=False, walk_ahead=3)
+    try:
+        for _ in range(40):
+            ref.update(1 / 30)
+            ahead.update(1 / 30)
+        assert ahead._n_emitted == ref._n_emitted > 30
+        assert np.array_equal(ahead._hist_pos, ref._hist_pos) and np.array_equal(ahead._hist_info, ref._hist_info)
+        state.control_mode, state.steer_xz = "steer", [0.0, -1.0]
+        state.control_version += 1
+        for _ in range(90):
+            ahead.update(1 / 30)
+        assert ahead.walker.controller is not None and ahead.walker.controller.mode == "steer"
+    finally:
+        ref.close()
+        ahead.close()
