@@ -25,6 +25,7 @@ def options_from_args(args: argparse.Namespace):
 
     return Options(fps=args.fps, scale=args.scale, trim=getattr(args, "trim", "auto"),
                    root_offset=getattr(args, "root_offset", "replace"), group_by=getattr(args, "group_by", "names"),
+                   filter_hz=getattr(args, "filter_hz", 6.0),
                    body_table=getattr(args, "body", "male"), mass_kg=getattr(args, "mass", 75.0),
                    window=getattr(args, "window", None), weights=getattr(args, "weights", "uniform"),
                    momentum_pairing=getattr(args, "momentum_pairing", "corresponding"),
@@ -60,6 +61,15 @@ def load(args: argparse.Namespace, *, quiet: bool = False, allow_empty: bool = F
     return pipe
 
 
+def print_warnings(lines, args: argparse.Namespace) -> None:
+    """Warning lines on stderr, one per kind with the first few clips (mgcore.base.messages), every one with
+    --verbose."""
+    from mgcore.base.messages import summarize_warnings
+
+    for line in summarize_warnings(lines, verbose=getattr(args, "verbose", False)):
+        print(f"warning: {line}", file=sys.stderr)
+
+
 def report_load(args: argparse.Namespace, pipe, *, quiet: bool = False, allow_empty: bool = False) -> None:
     """Read the clips of `pipe` and say what went wrong on the way (see `load`); check --scale and --group."""
     from mgcore.motion.dataset import check_scale
@@ -68,8 +78,7 @@ def report_load(args: argparse.Namespace, pipe, *, quiet: bool = False, allow_em
     if not quiet:
         for err in result.errors:
             print(f"skipped {err}", file=sys.stderr)
-        for warning in result.warnings:
-            print(f"warning: {warning}", file=sys.stderr)
+        print_warnings(result.warnings, args)
     if not result.groups:
         if allow_empty:
             return

@@ -56,6 +56,13 @@ def add_data_args(parser: argparse.ArgumentParser, *, optional_dir: bool = True)
     parser.add_argument("--group-by", choices=("names", "skeleton"), default="names",
                         help="names (default): one group per joint names and tree, other subjects' bone lengths "
                         "retargeted onto the group skeleton; skeleton: one group per bone-length set")
+    parser.add_argument("--filter-hz", type=filter_hz_arg, default=6.0, metavar="HZ",
+                        help="zero-lag Butterworth low-pass (Hz) of what momenta, forces and torques differentiate, "
+                        "per clip at its native rate (METHOD.md §11; default 6, the gait standard); auto: Winter's "
+                        "residual analysis per clip; 0: off (the raw capture)")
+    if "--verbose" not in parser._option_string_actions:
+        parser.add_argument("--verbose", action="store_true",
+                            help="list every clip's warning (default: one line per kind of warning)")
     if "--force" not in parser._option_string_actions:
         parser.add_argument("--force", action="store_true",
                             help="accept a --scale that makes an implausible person, and overwrite outputs of "
@@ -66,6 +73,16 @@ def add_data_args(parser: argparse.ArgumentParser, *, optional_dir: bool = True)
 _SIZE = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*([kmgt]?i?b?)\s*$", re.IGNORECASE)
 _UNITS = {"": 1, "b": 1, "k": 1e3, "kb": 1e3, "kib": 1024, "m": 1e6, "mb": 1e6, "mib": 1024**2,
           "g": 1e9, "gb": 1e9, "gib": 1024**3, "t": 1e12, "tb": 1e12, "tib": 1024**4}
+
+
+def filter_hz_arg(text: str) -> float | str:
+    """argparse type of --filter-hz: a cutoff in Hz >= 0 or "auto" (mgcore.motion.filtering.check_filter_hz)."""
+    from mgcore.motion.filtering import check_filter_hz
+
+    try:
+        return check_filter_hz(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--filter-hz ")) from None
 
 
 def parse_size(text: str) -> float:

@@ -49,7 +49,7 @@ def session_fields(args: argparse.Namespace) -> dict:
             "use_cache": not args.no_cache, "cache_dir": args.cache, "window": args.window, "weights": args.weights,
             "figure": args.figure, "blend_tint": args.blend_tint, "min_transition_s": args.min_transition,
             "cleanup": not args.no_cleanup, "trim": args.trim, "root_offset": args.root_offset,
-            "group_by": args.group_by}
+            "group_by": args.group_by, "filter_hz": args.filter_hz}
 
 
 def run(args: argparse.Namespace) -> int:
