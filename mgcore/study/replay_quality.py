@@ -41,6 +41,7 @@ from types import SimpleNamespace
 import numba as nb
 import numpy as np
 
+from mgcore.database import aot
 from mgcore.motion.kinematics import forward_kinematics, quat_mul, slerp, yaw_quat
 from mgcore.physics.quality import (
     CONTACT_HEIGHT_M,
@@ -247,8 +248,9 @@ class GraphSkate:
         sums, frames, blend = np.zeros(n_clips), np.zeros(n_clips), np.zeros(2)
         edges = np.asarray(edges, np.int64)
         if edges.shape[0]:
-            _walk_sums(edges, int(n_frames), tab.edge_frames, tab.edge_start, self.edge_cand, tab.edge_clip,
-                       sk.src_cum, sk.blend_cum, sk.prev_fix, sk.window, sums, frames, blend)
+            WALK_SKATE(np.ascontiguousarray(edges, np.int64), int(n_frames), tab.edge_frames, tab.edge_start,
+                       self.edge_cand, tab.edge_clip, sk.src_cum, np.ascontiguousarray(sk.blend_cum), sk.prev_fix,
+                       int(sk.window), sums, frames, blend)
         return sums, frames, blend
 
     def transition_outcomes(self, edges: np.ndarray) -> dict[str, np.ndarray]:
@@ -258,7 +260,7 @@ class GraphSkate:
         return {name: v[cand] for name, v in self.skate.outcomes.items()}
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _walk_sums(edges, n_frames, edge_frames, edge_start, edge_cand, edge_clip, src_cum, blend_cum, prev_fix, k, sums,
                frames, blend):  # pragma: no cover - numba
     """GraphSkate.walk_sums over the walk's steps: a segment adds its frames' cumulative skate, a blend its played
@@ -288,3 +290,10 @@ def _walk_sums(edges, n_frames, edge_frames, edge_start, edge_cand, edge_clip, s
             frames[cl] += m
             blend[0] += v
             blend[1] += m
+
+
+# Compiled at install (mgcore.database.aot): no numba compile on a fresh install's first sweep. A change to
+# _walk_sums's parameters needs this signature changed alike.
+WALK_SKATE = aot.Kernel("walk_skate", _walk_sums, (
+    "edges: i8[1]; n_frames: i8; edge_frames edge_start edge_cand edge_clip: i8[1]; src_cum: f8[1]; "
+    "blend_cum: f8[2]; prev_fix: f8[1]; k: i8; sums frames blend: f8[1]"))
