@@ -759,6 +759,12 @@ class Controller:
         self._graph = graph
         self._reset_plan()
 
+    def observe(self, root_xz) -> None:
+        """Where the character is now (`[2]` m), for a synthesizer that asks no edge choices (the motion matcher,
+        mgcore.synthesis.matching): updates progress_m, path_error_m, reached and the steer target."""
+        self._root = np.asarray(root_xz, dtype=np.float64).reshape(2)
+        self._observe(self._root)
+
     # ---- reads (cheap) ---------------------------------------------------------------------------------------
     def planned_path_xz(self) -> np.ndarray:
         """Path mode: the polyline the planner follows, its corners rounded to the graph's turning radius."""
