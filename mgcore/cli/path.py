@@ -45,9 +45,13 @@ def register(sub) -> None:
                    help="give up after this long (default: 3 × the path length at the pace, + 10 s)")
     p.add_argument("--no-cleanup", action="store_true", help="skip the footskate cleanup (on by default)")
     p.add_argument("--out", default=None, metavar="BVH", help="write the walk to this BVH file")
+    from mgcore.cli.method import add_method_args
+
+    add_method_args(p)
     p.add_argument("--json", action="store_true",
-                   help="print JSON: frames, seconds, path_length_m, walked_length_m, mean_error_m, max_error_m, "
-                   "end_distance_m, reached_end, transitions, planning_ms_mean, planning_ms_max, quality, graph")
+                   help="print JSON: method, frames, seconds, path_length_m, walked_length_m, mean_error_m, "
+                   "max_error_m, end_distance_m, reached_end, transitions, planning_ms_mean, planning_ms_max "
+                   "(matching: per search), quality, graph (or matching)")
     p.set_defaults(func=run)
 
 
@@ -119,13 +123,27 @@ def run(args: argparse.Namespace) -> int:
         check_number(args.max_seconds, "--max-seconds", lo=0.1, hi=3600.0, unit="s")
     if args.out:
         check_output_file(args.out, "bvh", force=args.force, option="--out")
-    group, graph = build(args)
-    if graph.is_empty:
-        raise CLIError("the motion graph is empty, so the walk cannot turn: loosen the thresholds")
-    t0 = time.perf_counter()
-    frames, walker, ctl, end = control.follow_path(graph, pts, seed=args.seed, min_transition_s=args.min_transition_s,
-                                                   speed_m_s=args.speed, max_seconds=args.max_seconds,
-                                                   path_cost=args.cost)
+    graph = None
+    if args.method == "matching":
+        from mgcore.cli.method import load_group
+        from mgcore.synthesis.matching import follow_path
+
+        group, opts, momentum = load_group(args)
+        t0 = time.perf_counter()
+        try:
+            frames, walker, ctl, end = follow_path(group, pts, seed=args.seed, speed_m_s=args.speed,
+                                                   max_seconds=args.max_seconds, momentum=momentum, options=opts)
+        except ValueError as exc:
+            raise CLIError(str(exc)) from None
+    else:
+        group, graph = build(args)
+        if graph.is_empty:
+            raise CLIError("the motion graph is empty, so the walk cannot turn: loosen the thresholds")
+        t0 = time.perf_counter()
+        frames, walker, ctl, end = control.follow_path(graph, pts, seed=args.seed,
+                                                       min_transition_s=args.min_transition_s,
+                                                       speed_m_s=args.speed, max_seconds=args.max_seconds,
+                                                       path_cost=args.cost)
     if not args.no_cleanup:
         from mgcore.cli.walk import clean
 
@@ -140,7 +158,12 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"{args.out}: {exc.strerror or exc}") from None
     transitions = [t for t in walker.transitions if t.frame < end]
     stats = ctl.stats()
+    if graph is None:  # the matcher asks no edge choices: its searches are the decisions
+        ms = walker.stats()
+        stats = {"planning_ms_mean": ms["search_ms_mean"], "planning_ms_max": ms["search_ms_max"],
+                 "decisions": ms["searches"], "plans": ms["searches"]}
     info = {
+        "method": args.method,
         "frames": len(frames),
         "seconds": len(frames) * group.dt_s,
         **control.path_metrics(frames, pts, ctl.reach_radius_m),
@@ -151,14 +174,21 @@ def run(args: argparse.Namespace) -> int:
         "plans": stats["plans"],
         "wall_s": wall_s,
         "cleanup": not args.no_cleanup,
-        "graph": summary(graph, group),
     }
+    if graph is None:
+        from mgcore.cli.method import matching_info
+
+        info["matching"] = matching_info(walker)
+        window = walker.blend_frames
+    else:
+        info["graph"] = summary(graph, group)
+        window = graph.window
     if args.json:
         from mgcore.physics import quality
         from mgcore.physics.body import build_body
 
         body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
-        info["quality"] = quality.measure_walk(frames, group, body, graph.window,
+        info["quality"] = quality.measure_walk(frames, group, body, window,
                                                transition_frames=[t.frame for t in transitions])
         print_json(info)
         return 0
@@ -166,8 +196,12 @@ def run(args: argparse.Namespace) -> int:
           f"({info['seconds']:.2f} s at {group.fps:g} fps), {info['transitions']} transitions")
     print(f"error to the path: mean {info['mean_error_m']:.3f} m, max {info['max_error_m']:.3f} m; end "
           f"{info['end_distance_m']:.2f} m from the last point ({'reached' if info['reached_end'] else 'not reached'})")
-    print(f"planning: {info['planning_ms_mean']:.2f} ms mean, {info['planning_ms_max']:.1f} ms max per decision "
-          f"({info['decisions']} decisions, {info['plans']} plans)")
+    if graph is None:
+        print(f"motion matching: {info['decisions']} searches, {info['planning_ms_mean']:.2f} ms mean, "
+              f"{info['planning_ms_max']:.1f} ms max")
+    else:
+        print(f"planning: {info['planning_ms_mean']:.2f} ms mean, {info['planning_ms_max']:.1f} ms max per decision "
+              f"({info['decisions']} decisions, {info['plans']} plans)")
     if args.out:
         print(f"wrote {args.out}")
     return 0

@@ -32,8 +32,12 @@ def register(sub) -> None:
                    help="skip the footskate cleanup (mgcore.physics.footskate: planted toes locked, two-bone leg IK), "
                    "on by default, to compare")
     p.add_argument("--out", default=None, metavar="BVH", help="write the walk to this BVH file")
+    from mgcore.cli.method import add_method_args
+
+    add_method_args(p)
     p.add_argument("--json", action="store_true",
-                   help="print JSON: frames, seconds, transitions (frame, from, to, D, lin, ang), "
+                   help="print JSON: method, frames, seconds, transitions (frame, from, to, D, lin, ang; matching: D "
+                   "is the match cost), matching (options, searches), "
                    "mean_transition_distance, graph (the `mg graph` stats), quality "
                    "(mgcore.physics.quality.measure_walk: "
                    "foot_skate_m_s, foot_skate_blend_m_s, source_foot_skate_m_s, continuity ratios)")
@@ -47,7 +51,13 @@ def run(args: argparse.Namespace) -> int:
     args.seed = check_seed(args.seed)
     if args.out:
         check_output_file(args.out, "bvh", force=args.force, option="--out")
-    group, graph = build(args)
+    graph = matcher = None
+    if args.method == "matching":
+        from mgcore.cli.method import load_group
+
+        group, opts, momentum = load_group(args)
+    else:
+        group, graph = build(args)
     if args.out:
         from mgcore.base.validate import check_not_input
 
@@ -56,12 +66,20 @@ def run(args: argparse.Namespace) -> int:
     # root [3] + local quaternions [J, 4] in float64, and the BVH text (~12 characters per channel)
     check_frames(args.seconds * group.fps, 8 * (3 + 4 * n_joints) + 12 * (3 + 3 * n_joints),
                  f"a {args.seconds:g} s walk at {group.fps:g} fps", "lower --seconds or --fps")
-    from mgcore.synthesis.walk import Walker
+    if args.method == "matching":
+        from mgcore.synthesis.matching import Matcher
 
-    try:
-        walker = Walker(graph, seed=args.seed, policy=args.policy, min_transition_s=args.min_transition_s)
-    except ValueError as exc:
-        raise CLIError(f"--min-transition-s: {exc}") from None
+        try:
+            walker = matcher = Matcher(group, seed=args.seed, momentum=momentum, options=opts)
+        except ValueError as exc:
+            raise CLIError(str(exc)) from None
+    else:
+        from mgcore.synthesis.walk import Walker
+
+        try:
+            walker = Walker(graph, seed=args.seed, policy=args.policy, min_transition_s=args.min_transition_s)
+        except ValueError as exc:
+            raise CLIError(f"--min-transition-s: {exc}") from None
     frames = walker.take_seconds(args.seconds)
     if not args.no_cleanup:
         frames = clean(frames, group)
@@ -73,29 +91,43 @@ def run(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise CLIError(f"{args.out}: {exc.strerror or exc}") from None
     info = {
+        "method": args.method,
         "frames": len(frames),
         "seconds": len(frames) * group.dt_s,
         "transitions": [t.to_dict() for t in walker.transitions],
         "mean_transition_distance": walker.mean_transition_distance,
-        "graph": summary(graph, group),
         "cleanup": not args.no_cleanup,
     }
+    if matcher is not None:
+        from mgcore.cli.method import matching_info
+
+        info["matching"] = matching_info(matcher)
+        window = matcher.blend_frames
+    else:
+        info["graph"] = summary(graph, group)
+        window = graph.window
     if args.json:
         from mgcore.physics import quality
         from mgcore.physics.body import build_body
 
         body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
-        info["quality"] = quality.measure_walk(frames, group, body, graph.window,
+        info["quality"] = quality.measure_walk(frames, group, body, window,
                                                transition_frames=[t.frame for t in walker.transitions])
         print_json(info)
         return 0
     mean = info["mean_transition_distance"]
-    print(f"walk: {info['frames']} frames ({info['seconds']:.2f} s at {group.fps:g} fps), "
-          f"{len(info['transitions'])} transitions, mean transition D "
-          + (f"{mean:.6g} m²" if mean is not None else "— (none taken)"))
-    g = info["graph"]
-    print(f"graph: {g['nodes']} nodes, {g['edges']} edges, {g['transitions']} transitions, "
-          f"coverage {g['coverage']:.3f} ({graph.mode})")
+    if matcher is not None:
+        m = info["matching"]
+        print(f"walk (motion matching): {info['frames']} frames ({info['seconds']:.2f} s at {group.fps:g} fps), "
+              f"{len(info['transitions'])} transitions, {m['searches']} searches "
+              f"({m['search_ms_mean']:.2f} ms mean), momentum weight {m['momentum_weight']:g}")
+    else:
+        print(f"walk: {info['frames']} frames ({info['seconds']:.2f} s at {group.fps:g} fps), "
+              f"{len(info['transitions'])} transitions, mean transition D "
+              + (f"{mean:.6g} m²" if mean is not None else "— (none taken)"))
+        g = info["graph"]
+        print(f"graph: {g['nodes']} nodes, {g['edges']} edges, {g['transitions']} transitions, "
+              f"coverage {g['coverage']:.3f} ({graph.mode})")
     if args.out:
         print(f"wrote {args.out}")
     return 0

@@ -2,7 +2,8 @@
 
 The root frame of frame f is the root's floor point r_f = (x, z) and root heading h_f (mgcore.synthesis.walk
 .root_heading); a world vector v becomes `R_y(−h_f)·v` (y unchanged), a world floor point p becomes
-`R_y(−h_f)·(p − r_f)`. Per frame, in that frame (the groups of FEATURE_GROUPS, in this order):
+`R_y(−h_f)·(p − r_f)`. Per frame, in that frame (the groups of FEATURE_GROUPS, stored trajectory first: the search
+prunes best so):
 - `foot_pos` [6]: left and right toe (mgcore.physics.quality.foot_joints) positions, x and z relative to the root,
   y the height above the world floor (m);
 - `foot_vel` [6]: their velocities (m/s, central differences inside each clip);
@@ -29,7 +30,7 @@ import numpy as np
 
 from mgcore.synthesis.walk import root_heading
 
-FEATURE_GROUPS = ("foot_pos", "foot_vel", "root_vel", "traj_pos", "traj_dir", "mom_lin", "mom_ang")
+FEATURE_GROUPS = ("traj_pos", "traj_dir", "root_vel", "foot_vel", "foot_pos", "mom_lin", "mom_ang")  # stored order
 TRAJECTORY_S = (1.0 / 3.0, 2.0 / 3.0, 1.0)
 TRAJECTORY_GROUPS = ("traj_pos", "traj_dir")
 DEFAULT_END_MARGIN_S = 0.35

@@ -56,7 +56,7 @@ import numpy as np
 
 from mgcore.motion.kinematics import forward_kinematics, quat_conj, quat_mul, yaw_quat
 from mgcore.synthesis.features import DEFAULT_END_MARGIN_S, FeatureDatabase, FeatureWeights, build_features
-from mgcore.synthesis.search import build_index, search
+from mgcore.synthesis.search import build_index, search, warm_up
 from mgcore.synthesis.springs import damping, decay, quat_exp, quat_log, spring_to_velocity
 from mgcore.synthesis.walk import TransitionRecord, WalkFrame, WalkFrames, _heading
 
@@ -104,12 +104,29 @@ def _wrap(a: float) -> float:
 
 class _Offset:
     """An inertialization offset made at a jump: root position x0, velocity v0 `[3]` (world), rotation vectors r0 and
-    angular velocities w0 `[J, 3]` (joint 0: the root's world rotation; others local)."""
+    angular velocities w0 `[J, 3]` (joint 0: the root's world rotation; others local); the root's six numbers (position,
+    rotation vector) also as floats, with j = v0 + y·x0, for the per-frame reads."""
 
-    __slots__ = ("x0", "v0", "r0", "w0")
+    __slots__ = ("x0", "v0", "r0", "w0", "root_x0", "root_v0", "root_j")
 
-    def __init__(self, x0, v0, r0, w0):
+    def __init__(self, x0, v0, r0, w0, y):
         self.x0, self.v0, self.r0, self.w0 = x0, v0, r0, w0
+        self.root_x0 = [float(a) for a in (*x0, *r0[0])]
+        self.root_v0 = [float(b) for b in (*v0, *w0[0])]
+        self.root_j = [b + y * a for a, b in zip(self.root_x0, self.root_v0, strict=True)]
+
+
+def _qexp(rx: float, ry: float, rz: float) -> tuple:
+    a = math.sqrt(rx * rx + ry * ry + rz * rz)
+    f = math.sin(0.5 * a) / a if a > 1e-12 else 0.5
+    return rx * f, ry * f, rz * f, math.cos(0.5 * a)
+
+
+def _qmul(a: tuple, b: tuple) -> tuple:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
 
 
 class Matcher:
@@ -129,6 +146,7 @@ class Matcher:
         if self.db.n_frames != group.n_frames:
             raise ValueError(f"the features cover {self.db.n_frames} frames, the group {group.n_frames}")
         self.index = build_index(self.db.features, self.db.candidate)
+        warm_up()
         self._root = np.asarray(group.root_pos_m, np.float64)
         self._quat = np.asarray(group.local_quat, np.float64)
         self._ranges = np.asarray(group.clip_ranges, np.int64)
@@ -168,7 +186,9 @@ class Matcher:
         self._stick_dir = None  # random mode: the seeded stick
         self._stick_speed = 1.0
         self._stick_next = 0
-        self._emitted = 0
+        self._emitted = 0  # raw frames made (the log's `frame`); frames made ahead wait in _buf
+        self._buf: WalkFrames | None = None
+        self._buf_pos = 0
         self._n_out = 0
         self._cleanup = False
         self._cleaner = None
@@ -210,6 +230,11 @@ class Matcher:
     def controller(self):
         return self._controller
 
+    @property
+    def blend_frames(self) -> int:
+        """Frames flagged `blending` after a jump (3 halflives): the window of the quality measures' spans."""
+        return max(1, int(math.ceil(self._blend_s * self._fps - 1e-9)))
+
     def set_controller(self, controller) -> None:
         """Take the desired motion from `controller` (mgcore.synthesis.control.Controller: its mode and target),
         or from the seeded random stick (None); from the next frame."""
@@ -219,7 +244,7 @@ class Matcher:
         """Before the first frame: start at group frame `frame` (default: the seeded start) with its root at floor
         point (x_m, z_m) and root heading `heading_rad`."""
         if self._emitted:
-            raise ValueError("place() must come before the first frame")
+            raise ValueError("place() must come before the first frame")  # (nothing is made ahead before it)
         if frame is not None:
             if not (0 <= frame < self.db.n_frames and self.db.candidate[frame]):
                 raise ValueError(f"frame {frame} is not a candidate frame of the group")
@@ -250,31 +275,53 @@ class Matcher:
         return int(np.argmin(cost))
 
     def next_frame(self) -> WalkFrame:
-        fr = self.take(1)
+        """The next frame. Without cleanup the frames up to the next scheduled search are made together (at most
+        `search_interval_s` ahead: one pose batch instead of one per frame); the same frames as take()."""
+        fr = self.take(1, ahead=max(1, self._interval - self._since_search))
         return WalkFrame(fr.root_pos_m[0], fr.local_quat[0], fr.world_pos_m[0], bool(fr.blending[0]),
                          int(fr.clip[0]), int(fr.frame[0]), self._n_out - 1)
 
-    def take(self, n: int) -> WalkFrames:
-        """The next n frames in bulk (the same frames n calls of next_frame() give)."""
+    def take(self, n: int, ahead: int = 0) -> WalkFrames:
+        """The next n frames in bulk (the same frames n calls of next_frame() give). `ahead`: make up to that many
+        frames now, to return later."""
         n = int(n)
         st = self._stream
         if not self._cleanup and not (st is not None and st.pending_raw() > 0):
             self._n_out += max(n, 0)
-            return self._take_raw(n)
+            return self._raw(n, ahead)
         parts = []
         if not self._cleanup:  # switched off: the frames already made come out as they are
             k = min(n, st.pending_raw())
             parts.append(st.pop_raw(k))
-            rest = self._take_raw(n - k)
+            rest = self._raw(n - k)
             parts.append((rest.root_pos_m, rest.local_quat, rest.world_pos_m, rest.blending, rest.clip, rest.frame))
         else:
             need = st.needed(n)
             if need:
-                raw = self._take_raw(need)
+                raw = self._raw(need)
                 st.push(raw.root_pos_m, raw.local_quat, raw.world_pos_m, raw.blending, raw.clip, raw.frame)
             parts.append(st.pop(n))
         self._n_out += max(n, 0)
         return WalkFrames(*(np.concatenate(c) for c in zip(*parts, strict=True)))
+
+    def _raw(self, n: int, ahead: int = 0) -> WalkFrames:
+        """n raw frames, those made ahead first; when more must be made, max(n, ahead) are."""
+        n = max(int(n), 0)
+        parts = []
+        buf = self._buf
+        if buf is not None and self._buf_pos < len(buf):
+            k = min(n, len(buf) - self._buf_pos)
+            parts.append(_cut(buf, self._buf_pos, self._buf_pos + k))
+            self._buf_pos += k
+            n -= k
+        if n > 0 or not parts:
+            m = max(n, int(ahead)) if n > 0 else 0
+            fr = self._take_raw(m)
+            self._buf, self._buf_pos = fr, n
+            parts.append(_cut(fr, 0, n))
+        if len(parts) == 1:
+            return parts[0]
+        return WalkFrames(*(np.concatenate(c) for c in zip(*[_cols(p) for p in parts], strict=True)))
 
     def take_seconds(self, seconds: float) -> WalkFrames:
         return self.take(int(round(seconds * self._fps)))
@@ -345,22 +392,29 @@ class Matcher:
 
     # ---- decisions -------------------------------------------------------------------------------------------
     def _output_now(self):
-        """The output at frame f (offset included): root position and velocity `[3]` (world), root heading."""
+        """The output at frame f (offset included): root position and velocity `[3]` (world), root heading. Plain
+        floats: it runs every frame."""
         f = self._f
-        x, z = _rot_xz(self._theta, self._root[f, 0], self._root[f, 2])
-        vx, vz = _rot_xz(self._theta, self._root_vel[f, 0], self._root_vel[f, 2])
-        p = np.array([x + self._tx, self._root[f, 1], z + self._tz])
-        v = np.array([vx, self._root_vel[f, 1], vz])
-        h = self._theta + float(self._heading[f])
+        th = self._theta
+        c, s = math.cos(th), math.sin(th)
+        rx, ry, rz = self._root[f]
+        vx, vy, vz = self._root_vel[f]
+        p = [c * rx + s * rz + self._tx, ry, -s * rx + c * rz + self._tz]
+        v = [c * vx + s * vz, vy, -s * vx + c * vz]
+        h = th + float(self._heading[f])
         if self._seg >= 0:
             o = self._offs[self._seg]
-            xo, vo = decay(o.x0, o.v0, self._y, [self._t_off])
-            p += xo[0]
-            v += vo[0]
-            ro, _ = decay(o.r0[0], o.w0[0], self._y, [self._t_off])
-            q = quat_mul(quat_exp(ro[0]), quat_mul(yaw_quat(self._theta), self._quat[f, 0]))
-            h = _heading(q)
-        return p, v, h
+            t = self._t_off
+            e = math.exp(-self._y * t)
+            x = [e * (a + j * t) for a, j in zip(o.root_x0, o.root_j, strict=True)]
+            dx = [e * (b - j * self._y * t) for b, j in zip(o.root_v0, o.root_j, strict=True)]
+            p = [p[0] + x[0], p[1] + x[1], p[2] + x[2]]
+            v = [v[0] + dx[0], v[1] + dx[1], v[2] + dx[2]]
+            qx, qy, qz, qw = self._quat[f, 0]
+            sh, ch = math.sin(0.5 * th), math.cos(0.5 * th)
+            yq = (ch * qx + sh * qz, ch * qy + sh * qw, ch * qz - sh * qx, ch * qw - sh * qy)  # yaw(θ)·q
+            h = _heading(_qmul(_qexp(x[3], x[4], x[5]), yq))
+        return np.array(p), np.array(v), h
 
     def _tick(self) -> None:
         """Before frame f plays: observe, form the desired velocity, search when due and jump if it says so."""
@@ -500,10 +554,18 @@ class Matcher:
             frame=self._emitted, from_clip=self._names[ca], from_frame=f - 1 - int(self._ranges[ca, 0]),
             to_clip=self._names[cb], to_frame=b - int(self._ranges[cb, 0]), D=float(cost), lin=lin, ang=ang))
         self._seg += 1
-        self._offs[self._seg] = _Offset(x0, v0, r0, w0)
+        self._offs[self._seg] = _Offset(x0, v0, r0, w0, self._y)
         self._t_off = 0.0
         self._theta, self._tx, self._tz = theta_b, tx, tz
         self._f = b
+
+
+def _cols(fr: WalkFrames) -> tuple:
+    return fr.root_pos_m, fr.local_quat, fr.world_pos_m, fr.blending, fr.clip, fr.frame
+
+
+def _cut(fr: WalkFrames, a: int, b: int) -> WalkFrames:
+    return WalkFrames(*(c[a:b] for c in _cols(fr)))
 
 
 def _yaw_vec(theta: float, v: np.ndarray) -> np.ndarray:
@@ -514,12 +576,12 @@ def _yaw_vec(theta: float, v: np.ndarray) -> np.ndarray:
 def _sharp_change(old: np.ndarray, new: np.ndarray, max_deg: float, max_speed: float) -> bool:
     """Whether the desired velocity turned by more than max_deg (both faster than 0.2 m/s) or changed speed by more
     than max_speed m/s."""
-    a, b = float(np.linalg.norm(old)), float(np.linalg.norm(new))
+    a, b = math.hypot(old[0], old[1]), math.hypot(new[0], new[1])
     if abs(a - b) > max_speed:
         return True
     if a < 0.2 or b < 0.2:
         return False
-    cos = float(np.dot(old, new)) / (a * b)
+    cos = (old[0] * new[0] + old[1] * new[1]) / (a * b)
     return cos < math.cos(math.radians(max_deg))
 
 

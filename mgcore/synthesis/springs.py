@@ -1,6 +1,7 @@
 """Critically damped springs in closed form: inertialization offsets and the desired trajectory (METHOD.md §13).
 
-With damping y = 2·ln 2 / halflife (the offset's envelope e^{−yt} halves every halflife):
+With damping y = 2·ln 2 / halflife (Holden's convention: an offset released at rest is down to 0.60 of itself after
+one halflife, 0.24 after two and 0.08 after three):
 - `decay(x0, v0, y, t)`: an offset x0 with velocity v0 that decays to 0 without overshoot,
   x(t) = e^{−yt}(x0 + j·t), v(t) = e^{−yt}(v0 − j·y·t), j = v0 + y·x0 (Holden's `decay_spring_damper_exact`);
 - `spring_to_velocity(v0, v_goal, y, t)`: the displacement and velocity of a point whose velocity starts at v0 and
@@ -18,7 +19,7 @@ LN2 = float(np.log(2.0))
 
 
 def damping(halflife_s: float) -> float:
-    """y (1/s) of a critically damped spring whose envelope halves every `halflife_s`."""
+    """y = 2·ln 2 / `halflife_s` (1/s), the damping of the module docstring."""
     if not (np.isfinite(halflife_s) and halflife_s > 0):
         raise ValueError(f"a spring halflife must be a number of seconds > 0, got {halflife_s}")
     return 2.0 * LN2 / float(halflife_s)
