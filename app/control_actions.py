@@ -1,6 +1,7 @@
 """Control requests as callbacks over the AppState, shared by the Control panel, the viewer's mouse, keys and gamepad
 (app/control_ui.py) and `mg record --script` actions: how the character is driven (random / path / goal / steer),
-the walker's minimum time between transitions and its footskate cleanup.
+the walker's minimum time between transitions and its footskate cleanup, and what makes the frames (the graph walker
+or motion matching, with its momentum weight).
 
 The callbacks only edit the AppState; app/control_session.py turns it into mgcore.synthesis.control requests once per
 frame. No ImGui here, so scripts are checked without it.
@@ -12,7 +13,7 @@ import math
 
 import numpy as np
 
-from app.state import CONTROL_MODES, MIN_TRANSITION_RANGE, STEER_SPEED_RANGE, AppState
+from app.state import CONTROL_MODES, METHODS, MIN_TRANSITION_RANGE, MOMENTUM_WEIGHT_RANGE, STEER_SPEED_RANGE, AppState
 
 
 def _finite_xz(value) -> np.ndarray:
@@ -91,6 +92,25 @@ def set_cleanup(state: AppState, on: bool) -> None:
         state.walker_options_version += 1
 
 
+def set_method(state: AppState, method: str) -> None:
+    """What makes the frames: "graph" (the walker) or "matching" (mgcore.synthesis.matching); a new walk starts
+    where the character is."""
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; methods are {', '.join(METHODS)}")
+    if method != state.method:
+        state.method = method
+        state.method_version += 1
+
+
+def set_momentum_weight(state: AppState, weight: float) -> None:
+    """Matching: the weight of the momentum features (0: classic matching); restarts a matching walk."""
+    value = float(np.clip(weight, *MOMENTUM_WEIGHT_RANGE))
+    if value != state.momentum_weight:
+        state.momentum_weight = value
+        if state.method == "matching":
+            state.method_version += 1
+
+
 # -- recorder script actions ------------------------------------------------------------------------------------------
 def _check(fn):
     def check(value) -> str | None:
@@ -119,6 +139,18 @@ def _check_bool(value) -> None:
         raise ValueError("cleanup must be true or false")
 
 
+def _check_method(value) -> None:
+    if value not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}")
+
+
+def _check_weight(value) -> None:
+    lo, hi = MOMENTUM_WEIGHT_RANGE
+    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+            or not lo <= value <= hi):
+        raise ValueError(f"momentum_weight must be a number from {lo:g} to {hi:g}")
+
+
 def _check_steer(value) -> None:
     # {"steer": [dx, dz]} or {"steer": {"direction": [dx, dz], "speed_m_s": v}}
     if isinstance(value, dict):
@@ -136,7 +168,8 @@ def _check_steer(value) -> None:
 
 SCRIPT_CHECKS = {"goal": _check(_finite_xz), "path": _check(_as_path), "steer": _check(_check_steer),
                  "control": _check(_check_mode), "min_transition_s": _check(_check_seconds),
-                 "cleanup": _check(_check_bool)}
+                 "cleanup": _check(_check_bool), "method": _check(_check_method),
+                 "momentum_weight": _check(_check_weight)}
 
 
 def apply_script_action(state: AppState, kind: str, value) -> None:
@@ -156,5 +189,9 @@ def apply_script_action(state: AppState, kind: str, value) -> None:
         set_min_transition(state, value)
     elif kind == "cleanup":
         set_cleanup(state, value)
+    elif kind == "method":
+        set_method(state, value)
+    elif kind == "momentum_weight":
+        set_momentum_weight(state, value)
     else:
         raise ValueError(f"not a control action: {kind!r}")

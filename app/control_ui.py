@@ -1,4 +1,5 @@
-"""The Control panel (random / path / goal / steer, min time between transitions, footskate cleanup) and the
+"""The Control panel (graph / matching, random / path / goal / steer, min time between transitions, footskate cleanup)
+and the
 viewer's control input: goal clicks, path strokes, steering keys and the gamepad stick.
 
 As in app/ui.py, widgets and input only call the callbacks of app/control_actions.py, which edit the AppState;
@@ -12,8 +13,17 @@ import math
 import numpy as np
 from imgui_bundle import imgui
 
-from app.control_actions import set_cleanup, set_control_mode, set_goal, set_min_transition, set_path, set_steer
-from app.state import CONTROL_MODES, MIN_TRANSITION_RANGE, STEER_SPEED_RANGE, AppState
+from app.control_actions import (
+    set_cleanup,
+    set_control_mode,
+    set_goal,
+    set_method,
+    set_min_transition,
+    set_momentum_weight,
+    set_path,
+    set_steer,
+)
+from app.state import CONTROL_MODES, METHODS, MIN_TRANSITION_RANGE, MOMENTUM_WEIGHT_RANGE, STEER_SPEED_RANGE, AppState
 from app.widgets import YELLOW, panel, push_width_for_label, wrapped_text
 
 MODE_HINTS = {
@@ -30,6 +40,22 @@ def gui_control(state: AppState, viewport_w: float) -> None:
     free for the scene."""
     graph = state.panel_rects.get("Graph")
     if panel("Control", 10, graph[3] + 10 if graph else 380, state=state, below="Graph"):
+        for n, method in enumerate(METHODS):
+            if n:
+                imgui.same_line()
+            if imgui.radio_button(f"{method}##method", state.method == method):
+                set_method(state, method)
+        if imgui.is_item_hovered():
+            imgui.set_tooltip("graph: walk the motion graph; matching: motion matching over every frame")
+        if state.method == "matching":
+            push_width_for_label("momentum w")
+            changed, v = imgui.slider_float("momentum w", state.momentum_weight, *MOMENTUM_WEIGHT_RANGE, "%.2f")
+            if imgui.is_item_hovered():
+                imgui.set_tooltip("weight of the whole-body momentum features (0: classic matching)")
+            imgui.pop_item_width()
+            if changed:
+                set_momentum_weight(state, v)
+        imgui.separator()
         for n, mode in enumerate(CONTROL_MODES):
             if n:
                 imgui.same_line()

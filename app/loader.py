@@ -40,6 +40,8 @@ class SessionOptions:
     cache_dir: Path | None = None
     min_transition_s: float = 1.0   # the walker's minimum time between transitions
     cleanup: bool = True            # the walker's footskate cleanup
+    method: str = "graph"           # "graph" (the walker) or "matching" (mgcore.synthesis.matching)
+    momentum_weight: float = 0.0    # matching: weight of the momentum features
     trim: str = "auto"              # mgcore.motion.dataset.load_motions' trim, root_offset and group_by
     root_offset: str = "replace"
     group_by: str = "names"

@@ -26,7 +26,8 @@ CONTROL_ACTIONS = tuple(CONTROL_CHECKS)
 
 EGL_PACKAGES = "libegl1 libgl1"
 SCRIPT_ACTIONS = ("pc", "lin", "ang", "mode", "key", "speed", "restart", "show", "figure",
-                  *CONTROL_ACTIONS)   # goal, path, steer, control, min_transition_s, cleanup (app/control_actions.py)
+                  *CONTROL_ACTIONS)   # goal, path, steer, control, min_transition_s, cleanup, method, momentum_weight
+                                      # (app/control_actions.py)
 # Panels are laid out on a virtual 720-px-high display scaled to the frame, but never below this scale: the 13 px
 # font stays legible (>= 10 px) on small frames such as 640x360, where the panels then take more of the frame.
 MIN_UI_SCALE = 0.8
@@ -318,7 +319,8 @@ def record(opts: RecordOptions, log=print) -> dict:
                      lin=DEFAULT_LIN if opts.lin is None else opts.lin,
                      ang=DEFAULT_ANG if opts.ang is None else opts.ang, seed=opts.seed, show_ui=opts.ui,
                      figure=opts.figure, show_blend_tint=opts.blend_tint,
-                     min_transition_s=opts.min_transition_s, cleanup=opts.cleanup)
+                     min_transition_s=opts.min_transition_s, cleanup=opts.cleanup, method=opts.method,
+                     momentum_weight=opts.momentum_weight)
     motion_fps = float(data.group.fps)
     if opts.fps == 0:   # the clips' own rate
         opts.fps = motion_fps
@@ -447,6 +449,7 @@ def record(opts: RecordOptions, log=print) -> dict:
                     "reached": state.control_reached,
                     "path_error_m": path_error if any(np.isfinite(e) for e in path_error) else None,
                     "min_transition_s": state.min_transition_s, "cleanup": state.cleanup,
+                    "method": state.method, "momentum_weight": state.momentum_weight,
                     "message": state.control_message},
         "timings": {
             "render_ms": [round(v, 3) for v in render_ms],

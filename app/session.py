@@ -1,8 +1,10 @@
 """A walk session: the core walker on the current graph, advanced by wall time, plus what the scene shows of it.
 
 The session owns the mgcore objects (graph, walker) and reacts once per frame to the requests in AppState
-(thresholds, restart, steps). It never computes motion: poses come from `Walker.next_frame()`, graphs from
-`mgcore.synthesis.graph.build_graph`, and the average transition distance is the mean D of the walker's transition log.
+(thresholds, restart, steps, the method). It never computes motion: poses come from `Walker.next_frame()` — or, with
+the method "matching", from `mgcore.synthesis.matching.Matcher.next_frame()`, the same interface — graphs from
+`mgcore.synthesis.graph.build_graph`, and the average transition distance is the mean D of the walker's transition log
+(for matching: the mean match cost of its jumps).
 """
 
 from __future__ import annotations
@@ -153,6 +155,7 @@ class WalkSession:
         self.builder = GraphBuilder(data.db, data.group, threaded=threaded)
         self.graph = None
         self.walker = None
+        self._features: dict = {}   # matching: feature databases by momentum weight, built once each
         self._fill_data_state()
         self._build_now()
         self.control = ControlDriver(state)
@@ -206,9 +209,13 @@ class WalkSession:
 
     def _new_walker(self) -> None:
         s = self.state
-        from mgcore.synthesis.walk import Walker
+        self._method_version = s.method_version
+        if s.method == "matching":
+            self.walker = self._new_matcher()
+        else:
+            from mgcore.synthesis.walk import Walker
 
-        self.walker = Walker(self.graph, seed=s.seed, min_transition_s=s.min_transition_s, cleanup=s.cleanup)
+            self.walker = Walker(self.graph, seed=s.seed, min_transition_s=s.min_transition_s, cleanup=s.cleanup)
         self._walker_options_version = s.walker_options_version
         self.control.attach(self.walker, self.graph)   # before the first frame: the controller picks its first edge
         self.fps = float(self.group.fps)
@@ -233,11 +240,35 @@ class WalkSession:
         s.walk_time_s = 0.0
         self._pull()   # the first frame
 
+    def _new_matcher(self):
+        """A motion matcher (mgcore.synthesis.matching) on the group, starting where the character stands (after the
+        first walk): its features for this momentum weight are built once per session."""
+        from mgcore.synthesis.features import FeatureWeights, build_features
+        from mgcore.synthesis.matching import Matcher, MatchOptions
+
+        s = self.state
+        opts = MatchOptions(weights=FeatureWeights(momentum=float(s.momentum_weight)))
+        db = self._features.get(opts.weights)
+        if db is None:   # (a dragged slider asks for many weights: keep the last few)
+            db = build_features(self.group, self.data.momentum, opts.weights)
+            self._features = {**dict(list(self._features.items())[-2:]), opts.weights: db}
+        m = Matcher(self.group, seed=s.seed, momentum=self.data.momentum, options=opts, features=db,
+                    cleanup=s.cleanup)
+        if self.walker is not None and getattr(self, "_n_emitted", 0):   # go on from where the character is
+            h = self._cursor % HISTORY
+            root = self._hist_root[h]
+            from mgcore.synthesis.walk import root_heading
+
+            src = int(self._hist_src[h])
+            heading = float(self._hist_yaw[h] + root_heading(self.group.local_quat[src, 0]))
+            m.place(float(root[0]), float(root[2]), heading)
+        return m
+
     # -- per frame ---------------------------------------------------------------------------------------------
     def update(self, dt_s: float) -> int:
         """React to the state's requests and advance the walk by dt_s of wall time. Returns motion frames stepped."""
         s = self.state
-        if s.restart_request:
+        if s.restart_request or s.method_version != self._method_version:
             s.restart_request = False
             self._new_walker()
         if s.walker_options_version != self._walker_options_version:   # take effect at the walker's next node/frame
@@ -282,6 +313,9 @@ class WalkSession:
             stepped = n
         # New goals, paths, directions; then the route, target and error to show.
         self.control.update(self._hist_root[self._cursor % HISTORY][[0, 2]])
+        desired = getattr(self.walker, "desired_xz", None)   # matching: its desired trajectory is the route
+        if desired is not None and self.control.controller is not None and s.control_mode != "random":
+            s.route_xz = desired.tolist() if len(desired) >= 2 else None
         self._update_live_state()
         return stepped
 

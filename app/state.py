@@ -22,6 +22,8 @@ SPEED_RANGE = (0.1, 4.0)
 SPEED_STEPS = (0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
 CONTROL_MODES = ("random", "path", "goal", "steer")
 MIN_TRANSITION_RANGE = (0.0, 10.0)  # s
+METHODS = ("graph", "matching")    # mgcore.synthesis.matching.METHODS: the walker or the motion matcher
+MOMENTUM_WEIGHT_RANGE = (0.0, 4.0)
 STEER_SPEED_RANGE = (0.3, 2.5)     # m/s
 
 
@@ -113,6 +115,9 @@ class AppState:
     min_transition_s: float = 1.0     # the walker's minimum time between transitions
     cleanup: bool = True              # footskate cleanup of the walker's output
     walker_options_version: int = 0   # bumped when min_transition_s or cleanup change
+    method: str = "graph"             # one of METHODS: what makes the frames (the graph walker or motion matching)
+    momentum_weight: float = 0.0      # matching: weight of the momentum features (0: classic matching)
+    method_version: int = 0           # bumped by method / momentum_weight changes; the session starts a new walk
     drawing_xz: list[list[float]] | None = None   # the stroke being dragged, shown until the path is set
     route_xz: list[list[float]] | None = None     # the controller's planned floor route (published per frame)
     followed_xz: list[list[float]] | None = None  # path mode: the polyline the planner follows (corners rounded)

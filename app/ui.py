@@ -200,11 +200,15 @@ def gui_live(state: AppState, viewport_w: float) -> None:
             imgui.text("playing the clip")
         wrapped_text(f"transitions taken: {state.n_transitions}    walk time {state.walk_time_s:.1f} s")
         t = state.last_transition
+        matching = state.method == "matching"   # its log's D is the match cost (feature units), lin/ang the jumps
+        unit = "" if matching else " m²"
         if t:
-            wrapped_text(f"last: D {t['D']:.4f} m²  lin {t['lin']:.1f}  ang {t['ang']:.2f}")
+            wrapped_text(f"last: {'cost' if matching else 'D'} {t['D']:.4f}{unit}  lin {t['lin']:.1f}  "
+                         f"ang {t['ang']:.2f}")
         else:
             wrapped_text("last: none yet")
-        wrapped_text(f"average transition distance: {_fmt(state.avg_distance, '.5f')} m²")
+        what = "average match cost" if matching else "average transition distance"
+        wrapped_text(f"{what}: {_fmt(state.avg_distance, '.5f')}{unit}")
         gui_avg_plot(state)
         gui_quality(state)
         imgui.separator()

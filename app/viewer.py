@@ -160,7 +160,7 @@ def run_viewer(opts: ViewerOptions, log=print) -> int:
                          ang=DEFAULT_ANG if opts.ang is None else opts.ang, seed=opts.seed, show_ui=opts.show_ui,
                          loading=True, folder=str(opts.folder), figure=opts.figure,
                          show_blend_tint=opts.blend_tint, min_transition_s=opts.min_transition_s,
-                         cleanup=opts.cleanup)
+                         cleanup=opts.cleanup, method=opts.method, momentum_weight=opts.momentum_weight)
         camera = OrbitCamera()
         control_input = ControlInput()
         loader = _Loader(opts, state, opts.group)

@@ -56,6 +56,12 @@ def add_control_args(p) -> None:
                    metavar="S",
                    help="minimum time between transitions, s (default 1.0; 0: a transition at any node)")
     p.add_argument("--no-cleanup", action="store_true", help="turn the footskate cleanup off (to compare)")
+    p.add_argument("--method", choices=("graph", "matching"), default="graph",
+                   help="what makes the frames: graph (the motion-graph walker, default) or matching (motion "
+                   "matching, mgcore.synthesis.matching); switchable in the Control panel and by a script's "
+                   "{\"method\": ...} action")
+    p.add_argument("--momentum-weight", type=float, default=0.0, metavar="W",
+                   help="matching: weight of the momentum features (default 0: classic matching)")
 
 
 def check_control_args(args) -> None:
@@ -63,6 +69,9 @@ def check_control_args(args) -> None:
     from mgcore.base.validate import check_number
 
     check_number(args.min_transition, "--min-transition-s", lo=0.0, hi=MIN_TRANSITION_RANGE[1], unit="s")
+    from app.state import MOMENTUM_WEIGHT_RANGE
+
+    check_number(args.momentum_weight, "--momentum-weight", lo=0.0, hi=MOMENTUM_WEIGHT_RANGE[1])
 
 
 def load_options(args: argparse.Namespace) -> dict:
@@ -85,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
             mass=args.mass, use_cache=not args.no_cache,
             cache_dir=args.cache, window=args.window, weights=args.weights, figure=args.figure,
             blend_tint=args.blend_tint, min_transition_s=args.min_transition, cleanup=not args.no_cleanup,
-            **load_options(args))
+            method=args.method, momentum_weight=args.momentum_weight, **load_options(args))
         check_outputs(opts.out, opts.mp4, force=getattr(args, "force", False))   # before any work
         result = record(opts)
     except RecordError as exc:

@@ -69,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
             stats_out=Path(args.stats) if args.stats else None, cache_dir=args.cache, window=args.window,
             weights=args.weights, figure=args.figure, blend_tint=args.blend_tint,
             script=load_script(args.script) if args.script else [], min_transition_s=args.min_transition,
-            cleanup=not args.no_cleanup, **load_options(args))
+            cleanup=not args.no_cleanup, method=args.method, momentum_weight=args.momentum_weight,
+            **load_options(args))
         return run_viewer(opts)
     except (ViewerError, RecordError) as exc:
         raise CLIError(str(exc)) from None
