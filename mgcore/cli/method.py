@@ -46,14 +46,15 @@ def match_options(args: argparse.Namespace):
 
 
 def load_group(args: argparse.Namespace):
-    """Matching needs no graph: load and choose the group; returns (group, options, momentum)."""
-    from mgcore.cli.common import choose_group, load
-    from mgcore.physics.body import build_body, compute_momentum
+    """Matching needs no graph: the command's pipeline, its group, the options and the group's momenta (pipe, group,
+    options, momentum)."""
+    from mgcore.cli.common import open_pipeline, report_load
 
     opts = match_options(args)
-    group = choose_group(load(args), args.group)
-    momentum = compute_momentum(group, build_body(group.skeleton, mass_kg=args.mass, table=args.body))
-    return group, opts, momentum
+    pipe = open_pipeline(args)
+    report_load(args, pipe)
+    group = pipe.group(args.group)
+    return pipe, group, opts, pipe.momentum(group)
 
 
 def matching_info(matcher) -> dict:

@@ -13,20 +13,20 @@ import json
 import time
 from typing import TYPE_CHECKING
 
-from mgcore.cli.common import CLIError, add_data_args, print_json
-from mgcore.cli.graph import add_graph_args, build, summary
+from mgcore.cli.common import CLIError, print_json
+from mgcore.cli.graph import build, summary
+from mgcore.cli.options import add_command
 
 if TYPE_CHECKING:
     import numpy as np
 
 
 def register(sub) -> None:
-    p = sub.add_parser("path", help="walk along a floor path (x,z points in metres) and write the motion as BVH",
-                       description="Build the pruned motion graph, start at the path's first point facing its first "
-                       "segment, let the path planner (beam search over the graph's edges, replanning over a "
-                       "horizon) choose the transitions, stop at the end, clean the feet and write the motion.")
-    add_data_args(p)
-    add_graph_args(p)
+    p = add_command(sub, "path", help="walk along a floor path (x,z points in metres) and write the motion as BVH",
+                    options=("data", "graph"), run=run, description="""
+        Build the pruned motion graph, start at the path's first point facing its first segment, let the path
+        planner (beam search over the graph's edges, replanning over a horizon) choose the transitions, stop at
+        the end, clean the feet and write the motion.""")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--path", dest="path_points", metavar='"X,Z X,Z ..."',
                      help='the path\'s points in metres on the floor (x, z; y is up), e.g. "0,0 6,0 6,6"')
@@ -52,7 +52,6 @@ def register(sub) -> None:
                    help="print JSON: method, frames, seconds, path_length_m, walked_length_m, mean_error_m, "
                    "max_error_m, end_distance_m, reached_end, transitions, planning_ms_mean, planning_ms_max "
                    "(matching: per search), quality, graph (or matching)")
-    p.set_defaults(func=run)
 
 
 def parse_points(text: str, where: str = "--path") -> np.ndarray:
@@ -111,10 +110,9 @@ def check_path(pts: np.ndarray, where: str) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mgcore.base.validate import check_number, check_output_file, check_seed
+    from mgcore.base.validate import check_number, check_output_file
     from mgcore.synthesis import control
 
-    args.seed = check_seed(args.seed)
     pts = parse_points(args.path_points) if args.path_points is not None else read_path_file(args.path_file)
     if args.speed is not None:
         check_number(args.speed, "--speed", lo=0.05, hi=20.0, unit="m/s")
@@ -128,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
         from mgcore.cli.method import load_group
         from mgcore.synthesis.matching import follow_path
 
-        group, opts, momentum = load_group(args)
+        pipe, group, opts, momentum = load_group(args)
         t0 = time.perf_counter()
         try:
             frames, walker, ctl, end = follow_path(group, pts, seed=args.seed, speed_m_s=args.speed,
@@ -136,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise CLIError(str(exc)) from None
     else:
-        group, graph = build(args)
+        pipe, group, graph = build(args)
         if graph.is_empty:
             raise CLIError("the motion graph is empty, so the walk cannot turn: loosen the thresholds")
         t0 = time.perf_counter()
@@ -185,10 +183,8 @@ def run(args: argparse.Namespace) -> int:
         window = graph.window
     if args.json:
         from mgcore.physics import quality
-        from mgcore.physics.body import build_body
 
-        body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
-        info["quality"] = quality.measure_walk(frames, group, body, window,
+        info["quality"] = quality.measure_walk(frames, group, pipe.body(group), window,
                                                transition_frames=[t.frame for t in transitions])
         print_json(info)
         return 0
