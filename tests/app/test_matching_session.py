@@ -23,9 +23,10 @@ def data(tmp_path_factory):
     import os
 
     from app.loader import load_data
+    from mgcore.pipeline import Options
 
     os.environ["MG_CACHE_DIR"] = str(tmp_path_factory.mktemp("cache"))
-    yield load_data(ROOT / "assets" / "clips", fps=30)
+    yield load_data(ROOT / "assets" / "clips", Options(fps=30, use_cache=False))
     os.environ.pop("MG_CACHE_DIR", None)
 
 
