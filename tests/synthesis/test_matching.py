@@ -230,3 +230,17 @@ def test_cli_walk_and_path_with_matching(tmp_path, capsys):
     assert data["method"] == "matching" and data["reached_end"] and data["mean_error_m"] < 0.6
     assert run_cli(["walk", "--method", "matching", "--momentum-weight", "-1"]) == 2
     assert "--momentum-weight" in capsys.readouterr().err
+
+
+def test_every_front_end_defaults_to_the_chosen_momentum_weight():
+    """docs/matching.md chooses DEFAULT_MOMENTUM_WEIGHT; the viewer, recorder and CLI start from it."""
+    from app.loader import SessionOptions
+    from app.state import AppState
+    from mgcore.cli import build_parser
+    from mgcore.synthesis.matching import DEFAULT_MOMENTUM_WEIGHT
+
+    assert AppState().momentum_weight == DEFAULT_MOMENTUM_WEIGHT
+    assert SessionOptions(folder=Path(".")).momentum_weight == DEFAULT_MOMENTUM_WEIGHT
+    parser = build_parser()
+    for argv in (["walk"], ["path", "--path", "0,0 1,0"], ["record", "--out", "x"], ["view"]):
+        assert parser.parse_args(argv).momentum_weight == DEFAULT_MOMENTUM_WEIGHT, argv[0]
