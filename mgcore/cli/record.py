@@ -30,7 +30,7 @@ def register(sub) -> None:
                    help='timed actions, e.g. [{"frame": 60, "pc": 0.02}, {"frame": 90, "mode": "hybrid"}]; '
                    'actions: pc, lin, ang, mode, key, speed, restart, show, figure; control: goal [x, z], path '
                    '[[x, z], ...], steer [dx, dz] (or {"direction": [dx, dz], "speed_m_s": v}), control '
-                   '(random|path|goal|steer), min_transition_s, cleanup')
+                   '(random|path|goal|steer), min_transition_s, cleanup, method (graph|matching), momentum_weight')
 
 
 def check_control_args(args) -> None:
