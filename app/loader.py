@@ -41,7 +41,7 @@ class SessionOptions:
     min_transition_s: float = 1.0   # the walker's minimum time between transitions
     cleanup: bool = True            # the walker's footskate cleanup
     method: str = "graph"           # "graph" (the walker) or "matching" (mgcore.synthesis.matching)
-    momentum_weight: float = 0.0    # matching: weight of the momentum features
+    momentum_weight: float = 0.25   # matching: weight of the momentum features (mgcore.synthesis.matching default)
     trim: str = "auto"              # mgcore.motion.dataset.load_motions' trim, root_offset and group_by
     root_offset: str = "replace"
     group_by: str = "names"

@@ -116,7 +116,7 @@ class AppState:
     cleanup: bool = True              # footskate cleanup of the walker's output
     walker_options_version: int = 0   # bumped when min_transition_s or cleanup change
     method: str = "graph"             # one of METHODS: what makes the frames (the graph walker or motion matching)
-    momentum_weight: float = 0.0      # matching: weight of the momentum features (0: classic matching)
+    momentum_weight: float = 0.25     # matching: weight of the momentum features (0: classic; docs/matching.md)
     method_version: int = 0           # bumped by method / momentum_weight changes; the session starts a new walk
     drawing_xz: list[list[float]] | None = None   # the stroke being dragged, shown until the path is set
     route_xz: list[list[float]] | None = None     # the controller's planned floor route (published per frame)

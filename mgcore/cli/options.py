@@ -184,8 +184,9 @@ def add_control_args(p) -> None:
                    help="what makes the frames: graph (the motion-graph walker, default) or matching (motion "
                    "matching, mgcore.synthesis.matching); switchable in the Control panel and by a script's "
                    "{\"method\": ...} action")
-    p.add_argument("--momentum-weight", type=float, default=0.0, metavar="W",
-                   help="matching: weight of the momentum features (default 0: classic matching)")
+    p.add_argument("--momentum-weight", type=float, default=0.25, metavar="W",
+                   help="matching: weight of the momentum features (default 0.25, chosen in docs/matching.md; 0: "
+                   "classic matching)")
 
 
 GROUPS: dict[str, Callable[[argparse.ArgumentParser], None]] = {

@@ -61,12 +61,13 @@ from mgcore.synthesis.springs import damping, decay, quat_exp, quat_log, spring_
 from mgcore.synthesis.walk import TransitionRecord, WalkFrame, WalkFrames, _heading
 
 METHODS = ("graph", "matching")
-DEFAULT_MOMENTUM_WEIGHT = 0.0  # the comparison (docs/matching.md) chooses it
+DEFAULT_MOMENTUM_WEIGHT = 0.25  # chosen by bench/matching_compare.py on its selection seeds (docs/matching.md)
 
 
 @dataclass(frozen=True)
 class MatchOptions:
-    """The matcher's options (module docstring); `weights` the feature weights (momentum 0: classic matching)."""
+    """The matcher's options (module docstring); `weights` the feature weights (their default, momentum 0, is classic
+    matching; the front ends — `--momentum-weight`, the viewer — start from DEFAULT_MOMENTUM_WEIGHT)."""
 
     weights: FeatureWeights = FeatureWeights()
     search_interval_s: float = 0.1
