@@ -37,8 +37,9 @@ def register(sub) -> None:
     add_method_args(p)
     p.add_argument("--json", action="store_true",
                    help="print JSON: method, frames, seconds, transitions (frame, from, to, D, lin, ang; matching: D "
-                   "is the match cost), matching (options, searches), "
-                   "mean_transition_distance, graph (the `mg graph` stats), quality "
+                   "is the match cost), matching (options, searches), mean_transition_distance, repeats "
+                   "(longest_repeat, forced_repeats, trap_edges: Walker.repeat_stats; graph only), graph (the `mg "
+                   "graph` stats), quality "
                    "(mgcore.physics.quality.measure_walk: "
                    "foot_skate_m_s, foot_skate_blend_m_s, source_foot_skate_m_s, continuity ratios)")
 
@@ -99,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
         info["matching"] = matching_info(matcher)
         window = matcher.blend_frames
     else:
+        info["repeats"] = walker.repeat_stats()
         info["graph"] = summary(graph, group)
         window = graph.window
     if args.json:
@@ -121,6 +123,11 @@ def run(args: argparse.Namespace) -> int:
         g = info["graph"]
         print(f"graph: {g['nodes']} nodes, {g['edges']} edges, {g['transitions']} transitions, "
               f"coverage {g['coverage']:.3f} ({graph.mode})")
+        r = info["repeats"]
+        if r["trap_edges"] or r["forced_repeats"]:
+            print(f"gap: {r['trap_edges']} edges lead into loops the {args.min_transition_s:g} s gap cannot leave "
+                  f"(not taken); longest repeat of one transition {r['longest_repeat']}, forced repeats "
+                  f"{r['forced_repeats']}")
     if args.out:
         print(f"wrote {args.out}")
     return 0
