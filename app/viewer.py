@@ -302,8 +302,6 @@ def _save_screenshot(ctx, w: int, h: int, path: Path) -> None:
 
 
 def _write_stats(path: Path, timings: dict, loading_ms: list[float], ctx, size) -> None:
-    import json
-
     warm = {k: v[10:] if len(v) > 20 else v for k, v in timings.items()}   # skip start-up frames
     out = {"renderer": ctx.info["GL_RENDERER"], "size": list(size), "frames": len(timings["frame"]),
            "mean_ms": {k: float(np.mean(v)) if v else None for k, v in warm.items()},
@@ -311,6 +309,6 @@ def _write_stats(path: Path, timings: dict, loading_ms: list[float], ctx, size) 
     out["fps"] = 1e3 / out["mean_ms"]["frame"] if out["mean_ms"]["frame"] else None
     out["loading"] = {"frames": len(loading_ms), "max_frame_ms": max(loading_ms) if loading_ms else None,
                       "seconds": sum(loading_ms) / 1e3}
-    from mgcore.base.atomic import atomic_write_text
+    from mgcore.base.atomic import atomic_write_json
 
-    atomic_write_text(path, json.dumps(out, indent=1) + "\n")
+    atomic_write_json(path, out)

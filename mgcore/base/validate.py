@@ -4,8 +4,13 @@ raises ValidationError with one line that names the option, what it got and what
 Pure stdlib + numpy (no GL, no loading): `app/` and `mgcore/cli/` call the same functions, so `mg walk --seed -1`,
 `mg record --seed -1` and `mg view --seed -1` answer the same line. Resource guards (`check_memory`,
 `check_frames`) estimate memory before large work and refuse naming the option that lowers it.
-A leaf of the package (it imports no mgcore module); the check that needs loaded skeletons, `--scale` giving a
-plausible human, is `mgcore.motion.dataset.check_scale`.
+Imports only the base layer (mgcore.base.outputs: which files mg wrote); the check that needs loaded skeletons,
+`--scale` giving a plausible human, is `mgcore.motion.dataset.check_scale`.
+
+The output rule, one for every command that writes (walk, path, synth, record, sweep, export-sqlite, graphml,
+screenshot): a file of another kind is never replaced without --force (a BVH by another kind never); a BVH is
+replaced only when it is the same command's own earlier output, byte for byte (mgcore.base.outputs), else only with
+--force; a folder is written only when new, empty or holding nothing but the command's own earlier output.
 """
 
 from __future__ import annotations
@@ -16,6 +21,10 @@ import os
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
 
 SEED_MAX = 2**63  # numpy's SeedSequence accepts any int >= 0; Python's hash/JSON round-trip stays exact below 2**63
 FPS_MAX = 1000.0
@@ -23,6 +32,8 @@ SECONDS_MAX = 3600.0  # one hour of motion: a walk, a recording or a sweep walk
 WINDOW_MIN = 2  # a one-frame window compares poses only: no velocity, and alignment of a single frame
 MASS_KG = (1.0, 500.0)
 MEMORY_FRACTION = 0.8  # refuse work whose estimate exceeds this share of the memory available now
+FLOOR_EXTENT_M = 10_000.0  # path points and goals: |x|, |z| within 10 km of the origin (the floor mg plans on)
+SPEED_M_S = (0.05, 20.0)  # a pace asked of the planner: a slow shuffle to a sprint
 
 
 class ValidationError(ValueError):
@@ -118,6 +129,46 @@ def check_positive(value, option: str, *, unit: str = "", allow_none: bool = Fal
     if value is None and allow_none:
         return None
     return check_number(value, option, lo=0.0, lo_open=True, unit=unit)
+
+
+def check_floor_points(value, option: str) -> "np.ndarray":
+    """Floor points `[P, 2]` (x, z in metres; a single [x, z] gives [1, 2]): finite and within FLOOR_EXTENT_M of the
+    origin, so that planning, rendering and JSON never meet an overflow (1e308 squared is inf)."""
+    import numpy as np
+
+    try:
+        p = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ValidationError(f"{option} must be [x, z] numbers, got {_short(value)}") from None
+    if p.ndim == 1 and p.shape[0] == 2:
+        p = p.reshape(1, 2)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValidationError(f"{option} must be [[x, z], ...] pairs, got shape {list(p.shape)}")
+    if not np.all(np.isfinite(p)):
+        raise ValidationError(f"{option} must be finite numbers")
+    if p.size and np.abs(p).max() > FLOOR_EXTENT_M:
+        raise ValidationError(f"{option}: a point lies {np.abs(p).max():.3g} m from the origin; mg plans on a floor "
+                              f"of ±{FLOOR_EXTENT_M:g} m")
+    return p
+
+
+def check_time_budget(seconds: float, option: str = "--max-seconds", *, need_s: float | None = None,
+                      max_s: float = SECONDS_MAX) -> float:
+    """A time budget (given, or a default computed from the work): capped at `max_s` either way; when the work
+    needs more than the budget (`need_s`, e.g. a path's length at the pace), refused up front, not run for hours."""
+    x = min(_number(seconds, option), max_s)
+    if not x > 0:
+        raise ValidationError(f"{option} must be > 0 seconds, got {seconds!r}")
+    if need_s is not None and need_s > x:
+        raise ValidationError(f"the work needs about {need_s:.4g} s of motion, more than the {x:g} s that "
+                              f"{option} allows (at most {max_s:g} s); shorten it")
+    return x
+
+
+def _short(value, n: int = 60) -> str:
+    """repr(value) cut to `n` characters, NUL and control bytes escaped once (never 100 echoed `\\x00`)."""
+    r = repr(value)
+    return r if len(r) <= n else r[:n] + f"… ({len(r)} characters)"
 
 
 def check_mass(value, option: str = "--mass") -> float:
@@ -294,13 +345,15 @@ def _check_writable_parent(path: Path, option: str) -> None:
         raise ValidationError(f"{option} {path}: cannot write in {parent} ({exc.strerror or exc})") from None
 
 
-def check_output_file(path, kind: str, *, force: bool = False, option: str = "output") -> Path:
+def check_output_file(path, kind: str, *, force: bool = False, option: str = "output",
+                      command: str | None = None) -> Path:
     """A file path mg may write a `kind` file to ("sqlite", "bvh", "png", "mp4", "json", "graphml", "csv", "text").
 
     Refused, one line each: a folder; something that is not a regular file; an existing file of another kind
     (unless `force`; a BVH is never replaced by another kind of file, force or not); a new path whose extension
     belongs to another kind (`out.bvh` for a database) unless `force`; a path in a folder that cannot be written.
-    An empty file or one of the same kind is replaced (the writers are atomic).
+    An empty file or one of the same kind is replaced (the writers are atomic), except a BVH: that is replaced only
+    when it is `command`'s own earlier output (mgcore.base.outputs.written_by), else only with `force`.
     """
     if kind not in _KINDS:
         raise ValueError(f"unknown output kind {kind!r}")
@@ -319,11 +372,48 @@ def check_output_file(path, kind: str, *, force: bool = False, option: str = "ou
             if not force:
                 raise ValidationError(f"{option} {p}: exists and is {what}, not a {kind} file; refusing to "
                                       "overwrite it (--force replaces it)")
+        elif kind in _PROTECTED and not force and p.stat().st_size:
+            from mgcore.base.outputs import written_by
+
+            owner = written_by(p)
+            if owner is None or owner != command:
+                who = f"mg {owner}'s output, not mg {command}'s" if owner else f"not an output of mg {command}"
+                raise ValidationError(f"{option} {p}: is a BVH file ({who}); mg replaces only its own earlier "
+                                      "output (--force replaces it)")
     else:
         other = _kind_of_suffix(p.suffix)
         if other is not None and other != kind and not force:
             raise ValidationError(f"{option} {p}: a {kind} file named *{p.suffix}; choose a "
                                   f"{_KINDS[kind][0][0]} name (or --force)")
+    _check_writable_parent(p, option)
+    return p
+
+
+def check_own_folder(path, command: str, *, new_files: dict[str, str] | None = None,
+                     option: str = "OUTDIR") -> Path:
+    """A folder `command` writes files into one by one (mg synth): new, empty, or holding only files that `command`
+    wrote earlier (mgcore.base.outputs) or that are byte-identical to what it writes now (`new_files`: name →
+    SHA-256 of the new bytes). Anything else there (the user's own clip under the same name, a README, a subfolder)
+    is refused, --force or not: mg never writes into a folder of someone else's files."""
+    from mgcore.base.outputs import file_sha256, written_by
+
+    p = Path(path)
+    new_files = new_files or {}
+    if p.exists() or p.is_symlink():
+        if not p.is_dir():
+            raise ValidationError(f"{option} {p}: exists and is not a folder")
+        foreign = []
+        for e in sorted(p.iterdir()):
+            if e.is_file() and not e.is_symlink():
+                if new_files.get(e.name) is not None and file_sha256(e) == new_files[e.name]:
+                    continue
+                if written_by(e) == command:
+                    continue
+            foreign.append(e.name)
+        if foreign:
+            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+            raise ValidationError(f"{option} {p}: the folder holds files mg {command} did not write ({shown}); "
+                                  "choose a new or empty folder")
     _check_writable_parent(p, option)
     return p
 

@@ -160,8 +160,12 @@ class WarnOnce:
 
 
 def print_json(obj) -> None:
-    json.dump(obj, sys.stdout, indent=2, allow_nan=False, default=_json_default)
-    sys.stdout.write("\n")
+    """`obj` as strict JSON (NaN and ±inf as null, mgcore.base.atomic.json_safe), serialised completely before the
+    first byte is printed: never half a document."""
+    from mgcore.base.atomic import json_safe
+
+    text = json.dumps(json_safe(obj), indent=2, allow_nan=False, default=_json_default)
+    sys.stdout.write(text + "\n")
 
 
 def _json_default(obj):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from typing import TYPE_CHECKING
 
@@ -47,7 +48,7 @@ def register(sub) -> None:
     p.add_argument("--out", default=None, metavar="BVH", help="write the walk to this BVH file")
     p.add_argument("--json", action="store_true",
                    help="print JSON: frames, seconds, path_length_m, walked_length_m, mean_error_m, max_error_m, "
-                   "end_distance_m, reached_end, transitions, planning_ms_mean, planning_ms_max, quality, graph")
+                   "end_distance_m, reached_end, covered_fraction, left_path, followed, transitions, planning_ms_mean, planning_ms_max, quality, graph")
     p.set_defaults(func=run)
 
 
@@ -94,8 +95,9 @@ def read_path_file(path: str) -> np.ndarray:
 def check_path(pts: np.ndarray, where: str) -> np.ndarray:
     import numpy as np
 
-    if not np.all(np.isfinite(pts)):
-        raise CLIError(f"{where}: the points must be finite numbers")
+    from mgcore.base.validate import check_floor_points
+
+    pts = check_floor_points(pts, where)
     if pts.shape[0] < 2:
         raise CLIError(f"{where}: a path needs at least 2 points, got {pts.shape[0]}")
     if not np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() > 0:
@@ -107,19 +109,29 @@ def check_path(pts: np.ndarray, where: str) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mgcore.base.validate import check_number, check_output_file, check_seed
+    from mgcore.base.validate import SECONDS_MAX, SPEED_M_S, check_number, check_output_file, check_seed
     from mgcore.synthesis import control
 
     args.seed = check_seed(args.seed)
     pts = parse_points(args.path_points) if args.path_points is not None else read_path_file(args.path_file)
     if args.speed is not None:
-        check_number(args.speed, "--speed", lo=0.05, hi=20.0, unit="m/s")
+        check_number(args.speed, "--speed", lo=SPEED_M_S[0], hi=SPEED_M_S[1], unit="m/s")
     check_number(args.min_transition_s, "--min-transition-s", lo=0.0, hi=60.0, unit="s")
     if args.max_seconds is not None:
-        check_number(args.max_seconds, "--max-seconds", lo=0.1, hi=3600.0, unit="s")
+        check_number(args.max_seconds, "--max-seconds", lo=0.1, hi=SECONDS_MAX, unit="s")
+    if args.max_seconds is None:  # the default budget is capped: refuse a path too long for it before any work
+        pace = args.speed if args.speed is not None else control.DEFAULT_SPEED_M_S
+        length = float(control.polyline_arclength(pts)[-1])
+        if length / pace > SECONDS_MAX:
+            raise CLIError(f"the path is {length:.4g} m long: at {pace:g} m/s it needs about {length / pace:.4g} s, "
+                           f"more than the {SECONDS_MAX:g} s a walk may last; shorten the path")
     if args.out:
-        check_output_file(args.out, "bvh", force=args.force, option="--out")
+        check_output_file(args.out, "bvh", force=args.force, option="--out", command="path")
     group, graph = build(args)
+    if args.out:
+        from mgcore.base.validate import check_not_input
+
+        check_not_input(args.out, group.clip_files, option="--out")
     if graph.is_empty:
         raise CLIError("the motion graph is empty, so the walk cannot turn: loosen the thresholds")
     t0 = time.perf_counter()
@@ -138,12 +150,17 @@ def run(args: argparse.Namespace) -> int:
             write_bvh(args.out, group.skeleton, frames.root_pos_m, frames.local_quat, group.dt_s)
         except OSError as exc:
             raise CLIError(f"{args.out}: {exc.strerror or exc}") from None
+        from mgcore.base.outputs import remember
+
+        remember(args.out, "path")
     transitions = [t for t in walker.transitions if t.frame < end]
     stats = ctl.stats()
     info = {
         "frames": len(frames),
         "seconds": len(frames) * group.dt_s,
-        **control.path_metrics(frames, pts, ctl.reach_radius_m),
+        **control.path_metrics(frames, pts, ctl.reach_radius_m,
+                               progress_m=ctl.progress_m * control.polyline_arclength(pts)[-1]
+                               / max(ctl.path_length_m, 1e-9)),
         "transitions": len(transitions),
         "planning_ms_mean": stats["planning_ms_mean"],
         "planning_ms_max": stats["planning_ms_max"],
@@ -153,6 +170,12 @@ def run(args: argparse.Namespace) -> int:
         "cleanup": not args.no_cleanup,
         "graph": summary(graph, group),
     }
+    if not info["followed"]:
+        why = (f"it left the path (up to {info['max_error_m']:.2f} m off it): the graph may lack the turns (loosen "
+               "the thresholds, or use clips that turn)" if info["left_path"] else
+               f"it stopped after {info['seconds']:.1f} s, the time limit (--max-seconds)")
+        print(f"warning: the walk did not follow the path: it covered {100 * info['covered_fraction']:.0f} % of it "
+              f"and ended {info['end_distance_m']:.2f} m from the last point; {why}", file=sys.stderr)
     if args.json:
         from mgcore.physics import quality
         from mgcore.physics.body import build_body
@@ -165,7 +188,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"path: {info['path_length_m']:.2f} m, walked {info['walked_length_m']:.2f} m in {info['frames']} frames "
           f"({info['seconds']:.2f} s at {group.fps:g} fps), {info['transitions']} transitions")
     print(f"error to the path: mean {info['mean_error_m']:.3f} m, max {info['max_error_m']:.3f} m; end "
-          f"{info['end_distance_m']:.2f} m from the last point ({'reached' if info['reached_end'] else 'not reached'})")
+          f"{info['end_distance_m']:.2f} m from the last point ({'reached' if info['reached_end'] else 'not reached'}), "
+          f"{100 * info['covered_fraction']:.0f} % of the path covered")
     print(f"planning: {info['planning_ms_mean']:.2f} ms mean, {info['planning_ms_max']:.1f} ms max per decision "
           f"({info['decisions']} decisions, {info['plans']} plans)")
     if args.out:

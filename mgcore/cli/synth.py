@@ -21,9 +21,11 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import hashlib
     from pathlib import Path
 
-    from mgcore.base.validate import check_seed
+    from mgcore.base.outputs import remember
+    from mgcore.base.validate import check_own_folder, check_seed
     from mgcore.motion import synth
 
     seed = synth.DEFAULT_SEED if args.seed is None else args.seed
@@ -34,11 +36,15 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.outdir)
     if out.exists() and not out.is_dir():
         raise CLIError(f"{out}: exists and is not a folder")
+    clips = synth.generate_set(seed=seed, fps=fps)
+    texts = synth.format_clips(clips)
+    new = {name: hashlib.sha256(text.encode("utf-8")).hexdigest() for name, text in texts.items()}
+    check_own_folder(out, "synth", new_files=new, option="OUTDIR")
     try:
-        clips = synth.generate_set(seed=seed, fps=fps)
-        paths = synth.write_clips(clips, out)
+        paths = synth.write_clips(clips, out, texts)
     except OSError as exc:
         raise CLIError(f"{out}: cannot write: {exc.strerror or exc}") from None
+    remember(paths, "synth")
     rows = [{"file": str(path), "name": c.name, "gait": c.spec.gait, "speed_m_s": c.spec.speed_m_s,
              "turn_rate_rad_s": c.spec.turn_rate_rad_s, "frames": c.n_frames, "duration_s": c.n_frames / c.fps}
             for c, path in zip(clips, paths)]

@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     args.seconds = check_seconds(args.seconds)
     args.seed = check_seed(args.seed)
     if args.out:
-        check_output_file(args.out, "bvh", force=args.force, option="--out")
+        check_output_file(args.out, "bvh", force=args.force, option="--out", command="walk")
     group, graph = build(args)
     if args.out:
         from mgcore.base.validate import check_not_input
@@ -72,6 +72,9 @@ def run(args: argparse.Namespace) -> int:
             write_bvh(args.out, group.skeleton, frames.root_pos_m, frames.local_quat, group.dt_s)
         except OSError as exc:
             raise CLIError(f"{args.out}: {exc.strerror or exc}") from None
+        from mgcore.base.outputs import remember
+
+        remember(args.out, "walk")
     info = {
         "frames": len(frames),
         "seconds": len(frames) * group.dt_s,

@@ -24,6 +24,9 @@ from mgcore.base.atomic import atomic_write_text
 # Plausible frame rates: outside them a Frame Time is a unit slip (ms), not a capture.
 FPS_RANGE = (1.0, 1000.0)
 FRAME_TIME_RANGE_S = (1.0 / FPS_RANGE[1], 1.0 / FPS_RANGE[0])
+# The largest magnitude a BVH number may have (file units or degrees): 10 km in millimetres, 27,000 turns. Past it a
+# value is garbage (1e308 overflows every square taken of it), refused like NaN, with its line.
+VALUE_MAX = 1e7
 CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_CANON = {c.lower(): c for c in CHANNEL_NAMES}
 
@@ -133,6 +136,7 @@ class _HierarchyParser:
         self.offsets: list[list[float]] = []
         self.end: list[bool] = []
         self.channels: list[tuple[str, ...]] = []
+        self.name_line: dict[str, int] = {}  # joint name → its 0-based line: two joints of one name are an error
 
     def error(self, idx: int, msg: str) -> BVHError:
         return BVHError(self.path, idx + 1, msg)
@@ -153,7 +157,7 @@ class _HierarchyParser:
             key = tokens[0].upper()
             if key in ("ROOT", "JOINT", "END"):
                 if pending is not None:
-                    raise self.error(idx, f"expected '{{' after {self.names[pending]!r}")
+                    raise self.error(idx, f"expected '{{' after {_show(self.names[pending])}")
                 if key == "ROOT":
                     if seen_root or stack:
                         raise self.error(idx, "a second ROOT (only one skeleton per file is supported)")
@@ -176,6 +180,10 @@ class _HierarchyParser:
                     if not body:
                         raise self.error(idx, f"{tokens[0]} without a name")
                     name = " ".join(body)  # names may contain spaces ("Bip01 Neck") or colons
+                    if name in self.name_line:
+                        raise self.error(idx, f"joint name {_show(name)} is used twice (line {self.name_line[name] + 1} "
+                                         f"and line {idx + 1}); every joint needs its own name")
+                    self.name_line[name] = idx
                 self.names.append(name)
                 self.parents.append(parent)
                 self.offsets.append([np.nan] * 3)
@@ -195,7 +203,7 @@ class _HierarchyParser:
                     raise self.error(idx, "unbalanced braces: '}' without a matching '{'")
                 j = stack.pop()
                 if np.isnan(self.offsets[j][0]):
-                    raise self.error(idx, f"joint {self.names[j]!r} has no OFFSET")
+                    raise self.error(idx, f"joint {_show(self.names[j])} has no OFFSET")
             elif key == "OFFSET":
                 j = self._current(stack, pending, idx, "OFFSET")
                 if len(tokens) != 4:
@@ -212,7 +220,7 @@ class _HierarchyParser:
                                      "still open at MOTION")
                 break
             else:
-                raise self.error(idx, f"unexpected {tokens[0]!r} in HIERARCHY")
+                raise self.error(idx, f"unexpected {_show(tokens[0])} in HIERARCHY")
             idx += 1
         if not self.names:
             raise self.error(idx, "no ROOT joint in HIERARCHY")
@@ -234,7 +242,7 @@ class _HierarchyParser:
 
     def _current(self, stack, pending, idx, what) -> int:
         if pending is not None:
-            raise self.error(idx, f"{what} before the '{{' of {self.names[pending]!r}")
+            raise self.error(idx, f"{what} before the '{{' of {_show(self.names[pending])}")
         if not stack:
             raise self.error(idx, f"{what} outside any joint block")
         return stack[-1]
@@ -245,7 +253,7 @@ class _HierarchyParser:
         try:
             n = int(tokens[1])
         except ValueError:
-            raise self.error(idx, f"CHANNELS count {tokens[1]!r} is not an integer") from None
+            raise self.error(idx, f"CHANNELS count {_show(tokens[1])} is not an integer") from None
         names = tokens[2:]
         if n != len(names) or n < 0:
             raise self.error(idx, f"CHANNELS says {n} but lists {len(names)} channel names")
@@ -253,7 +261,7 @@ class _HierarchyParser:
         for name in names:
             canon = _CHANNEL_CANON.get(name.lower())
             if canon is None:
-                raise self.error(idx, f"unknown channel name {name!r} (expected one of {', '.join(CHANNEL_NAMES)})")
+                raise self.error(idx, f"unknown channel name {_show(name)} (expected one of {', '.join(CHANNEL_NAMES)})")
             if canon in out:
                 raise self.error(idx, f"channel {canon} listed twice")
             out.append(canon)
@@ -263,9 +271,11 @@ class _HierarchyParser:
         try:
             v = float(token)
         except ValueError:
-            raise self.error(idx, f"{what} value {token!r} is not a number") from None
+            raise self.error(idx, f"{what} value {_show(token)} is not a number") from None
         if not np.isfinite(v):
-            raise self.error(idx, f"{what} value {token!r} is not finite")
+            raise self.error(idx, f"{what} value {_show(token)} is not finite")
+        if abs(v) > VALUE_MAX:
+            raise self.error(idx, f"{what} value {_show(token)} is out of range (|value| > {VALUE_MAX:g})")
         return v
 
     def _next_content(self, idx: int) -> int | None:
@@ -284,7 +294,7 @@ def _parse_motion(lines, motion_idx, skeleton, channels, path) -> BVHFile:
     try:
         n_frames = int(n_frames)
     except ValueError:
-        raise err(idx, f"bad 'Frames:' value {n_frames!r} (expected a non-negative integer)") from None
+        raise err(idx, f"bad 'Frames:' value {_show(n_frames)} (expected a non-negative integer)") from None
     if n_frames < 0:
         raise err(idx, f"bad 'Frames:' value {n_frames} (expected a non-negative integer)")
     frame_time, idx = _header_value(lines, idx + 1, "Frame Time", path)
@@ -292,7 +302,7 @@ def _parse_motion(lines, motion_idx, skeleton, channels, path) -> BVHFile:
     try:
         frame_time = float(frame_time)
     except ValueError:
-        raise err(idx, f"bad 'Frame Time:' value {frame_time!r} (expected seconds per frame)") from None
+        raise err(idx, f"bad 'Frame Time:' value {_show(frame_time)} (expected seconds per frame)") from None
     if not (np.isfinite(frame_time) and frame_time > 0):
         raise err(idx, f"bad 'Frame Time:' value {frame_time} (must be > 0 seconds)")
     if not FRAME_TIME_RANGE_S[0] <= frame_time <= FRAME_TIME_RANGE_S[1]:
@@ -308,7 +318,8 @@ def _parse_motion(lines, motion_idx, skeleton, channels, path) -> BVHFile:
             motion = np.loadtxt(io.StringIO(body), dtype=np.float64, ndmin=2)
         except ValueError:
             motion = None  # fall through to the line-by-line diagnosis below
-        if motion is not None and (motion.shape != (n_frames, n_channels) or not np.isfinite(motion).all()):
+        if motion is not None and (motion.shape != (n_frames, n_channels) or not np.isfinite(motion).all()
+                                   or (motion.size and np.abs(motion).max() > VALUE_MAX)):
             motion = None
         if motion is None:
             _diagnose_motion(lines, first, n_frames, n_channels, path)
@@ -316,6 +327,12 @@ def _parse_motion(lines, motion_idx, skeleton, channels, path) -> BVHFile:
     else:
         motion = np.zeros((0, n_channels))
     return BVHFile(str(path), skeleton, channels, motion, frame_time, first + 1)
+
+
+def _show(token, n: int = 24) -> str:
+    """A token as echoed in an error: its repr, cut to `n` characters (a run of NUL bytes is not echoed 100 times)."""
+    token = str(token)
+    return repr(token) if len(token) <= n else repr(token[:n]) + f"… ({len(token)} characters)"
 
 
 def _frame_time_message(frame_time: float, written: str | None = None) -> str:
@@ -369,25 +386,33 @@ def _diagnose_motion(lines, first, n_frames, n_channels, path) -> None:
             try:
                 v = float(tok)
             except ValueError:
-                raise BVHError(path, idx + 1, f"frame {frame}, value {col + 1}: {tok!r} is not a number") from None
+                raise BVHError(path, idx + 1, f"frame {frame}, value {col + 1}: {_show(tok)} is not a number") from None
             if not np.isfinite(v):
-                raise BVHError(path, idx + 1, f"frame {frame}, value {col + 1}: {tok!r} is not finite")
+                raise BVHError(path, idx + 1, f"frame {frame}, value {col + 1}: {_show(tok)} is not finite")
+            if abs(v) > VALUE_MAX:
+                raise BVHError(path, idx + 1, f"frame {frame}, value {col + 1}: {_show(tok)} is out of range "
+                               f"(|value| > {VALUE_MAX:g})")
         frame += 1
     if frame < n_frames:
         raise BVHError(path, idx + 1,
                        f"truncated MOTION: 'Frames: {n_frames}' but only {frame} frame lines")
 
 
-def write_bvh(
-    path: str | os.PathLike,
+def write_bvh(path: str | os.PathLike, skeleton: Skeleton, root_pos_m: np.ndarray, local_quat: np.ndarray,
+              frame_time_s: float, rotation_order: str = "ZXY", units_per_m: float = 1.0) -> None:
+    """Write `format_bvh(...)` atomically (temp file in the target folder, then rename)."""
+    atomic_write_text(path, format_bvh(skeleton, root_pos_m, local_quat, frame_time_s, rotation_order, units_per_m))
+
+
+def format_bvh(
     skeleton: Skeleton,
     root_pos_m: np.ndarray,
     local_quat: np.ndarray,
     frame_time_s: float,
     rotation_order: str = "ZXY",
     units_per_m: float = 1.0,
-) -> None:
-    """Write a BVH file atomically (temp file in the target folder, then rename).
+) -> str:
+    """The text of a BVH file.
 
     skeleton offsets are in metres; root_pos_m `[F, 3]` is the absolute root position (as in a MotionGroup);
     local_quat `[F, J, 4]` (x, y, z, w). The root gets OFFSET 0 0 0 and 6 channels holding its absolute position, so
@@ -441,8 +466,7 @@ def write_bvh(
     table = np.concatenate([root_channels, euler.reshape(n_frames, -1)], axis=1)
     buf = io.StringIO()
     np.savetxt(buf, table, fmt="%.6f", delimiter=" ")
-    text = "\n".join(out) + "\n" + buf.getvalue()
-    atomic_write_text(path, text)
+    return "\n".join(out) + "\n" + buf.getvalue()
 
 
 def _preorder(children: list[list[int]]) -> list[int]:

@@ -645,19 +645,26 @@ def generate_set(seed: int = DEFAULT_SEED, fps: float = DEFAULT_FPS) -> list[Syn
     return [generate_clip(spec, seed=seed, fps=fps, index=i) for i, spec in enumerate(CLIPS)]
 
 
-def write_clips(clips: list[SynthClip], outdir: str | Path) -> list[Path]:
-    """Write each clip as `<outdir>/<name>.bvh` (atomically; the folder is created if needed)."""
-    from mgcore.motion.bvh import write_bvh
+def format_clips(clips: list[SynthClip]) -> dict[str, str]:
+    """Each clip's BVH text, by file name (`<name>.bvh`)."""
+    from mgcore.motion.bvh import format_bvh
+
+    skeleton = build_skeleton()
+    return {f"{clip.name}.bvh": format_bvh(skeleton, clip.root_pos_m, clip.local_quat, 1.0 / clip.fps,
+                                           rotation_order=ROTATION_ORDER, units_per_m=1.0) for clip in clips}
+
+
+def write_clips(clips: list[SynthClip], outdir: str | Path, texts: dict[str, str] | None = None) -> list[Path]:
+    """Write each clip as `<outdir>/<name>.bvh` (atomically; the folder is created if needed). `texts`: the clips'
+    format_clips() when the caller has it already."""
+    from mgcore.base.atomic import atomic_write_text
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    skeleton = build_skeleton()
     paths = []
-    for clip in clips:
-        path = out / f"{clip.name}.bvh"
-        write_bvh(path, skeleton, clip.root_pos_m, clip.local_quat, 1.0 / clip.fps, rotation_order=ROTATION_ORDER,
-                  units_per_m=1.0)
-        paths.append(path)
+    for name, text in (texts or format_clips(clips)).items():
+        atomic_write_text(out / name, text)
+        paths.append(out / name)
     return paths
 
 

@@ -59,6 +59,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from mgcore.base import validate
 from mgcore.synthesis.graph import TRANSITION
 from mgcore.synthesis.walk import Walker, WalkFrames, blend_weights, root_heading
 
@@ -659,9 +660,10 @@ class Controller:
                  min_transition_s: float | None = DEFAULT_MIN_TRANSITION_S, **target):
         if mode not in MODES:
             raise ValueError(f"controller mode must be one of {MODES}, got {mode!r}")
-        for name, v in (("speed_m_s", speed_m_s), ("reach_radius_m", reach_radius_m)):
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {v}")
+        for name, v, hi in (("speed_m_s", speed_m_s, validate.SPEED_M_S[1]),
+                            ("reach_radius_m", reach_radius_m, validate.FLOOR_EXTENT_M)):
+            if not (np.isfinite(v) and 0 <= v <= hi):
+                raise ValueError(f"{name} must be a number from 0 to {hi:g}, got {v}")
         if beam is not None and not (isinstance(beam, int) and beam >= 1):
             raise ValueError(f"beam must be an int >= 1, got {beam}")
         if min_transition_s is not None and not (np.isfinite(min_transition_s) and min_transition_s >= 0):
@@ -733,8 +735,9 @@ class Controller:
         if d.shape[0] != 2:
             raise ValueError(f"direction_xz must be [dx, dz], got {d.shape[0]} numbers")
         if speed_m_s is not None:
-            if not (np.isfinite(speed_m_s) and speed_m_s >= 0):
-                raise ValueError(f"speed_m_s must be a finite number >= 0, got {speed_m_s}")
+            if not (np.isfinite(speed_m_s) and 0 <= speed_m_s <= validate.SPEED_M_S[1]):
+                raise ValueError(f"speed_m_s must be a number from 0 to {validate.SPEED_M_S[1]:g} m/s, got "
+                                 f"{speed_m_s}")
             self.speed_m_s = float(speed_m_s)
         n = float(np.linalg.norm(d))
         self.mode, self._dir = "steer", (d / n if n > 1e-9 else np.zeros(2))
@@ -938,6 +941,9 @@ def _points(value, name: str) -> np.ndarray:
         raise ValueError(f"{name} must be finite numbers")
     if p.ndim == 2 and p.shape[1] != 2:
         raise ValueError(f"{name} must be [[x, z], ...], got shape {p.shape}")
+    if p.size and np.abs(p).max() > validate.FLOOR_EXTENT_M:  # 1e308 squared overflows the planner and renderer
+        raise ValueError(f"{name}: a point lies {np.abs(p).max():.3g} m from the origin; mg plans on a floor of "
+                         f"±{validate.FLOOR_EXTENT_M:g} m")
     return p
 
 
@@ -980,6 +986,7 @@ def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: 
     """Walk `graph` along `path_xz` `[P, 2]`. Returns (frames, walker, controller, end index) with frames cut at the
     closest approach to the end (mgcore.synthesis.walk.WalkFrames, raw: not cleaned); `mg path` is this plus cleanup,
     path_metrics and the export."""
+    path_xz = validate.check_floor_points(path_xz, "path")
     params = dict(controller_params)
     params.setdefault("min_transition_s", min_transition_s)  # the gap asked for here is the one applied
     if speed_m_s is not None:
@@ -992,8 +999,15 @@ def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: 
     walker.set_controller(ctl)
     fps = float(graph.group.fps)
     length = ctl.path_length_m
-    if max_seconds is None:
-        max_seconds = 3.0 * length / max(ctl.speed_m_s, 0.1) + 10.0
+    need_s = length / max(ctl.speed_m_s, 0.1)
+    if max_seconds is None:  # the default budget is capped like a given one (3 × the time at the pace, + 10 s)
+        if need_s > validate.SECONDS_MAX:
+            raise validate.ValidationError(
+                f"the path is {length:.4g} m long: at {ctl.speed_m_s:g} m/s it needs about {need_s:.4g} s, more "
+                f"than the {validate.SECONDS_MAX:g} s a walk may last; shorten the path")
+        max_seconds = min(3.0 * need_s + 10.0, validate.SECONDS_MAX)
+    else:
+        max_seconds = validate.check_seconds(max_seconds, "max_seconds")
     n_max = max(1, int(math.ceil(max_seconds * fps)))
     parts = []
     n = 0
@@ -1016,16 +1030,32 @@ def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: 
     return frames, walker, ctl, end
 
 
-def path_metrics(frames, path_xz: np.ndarray, reach_m: float) -> dict:
-    """Errors of the root floor path `frames.root_pos_m[:, (x, z)]` against the polyline."""
+LEFT_PATH_M = 2.0  # a walk more than this far off the path at some frame has left it (a warning, not a result)
+COVERED_MIN = 0.9  # a walk that covered less of the path than this share did not follow it
+
+
+def path_metrics(frames, path_xz: np.ndarray, reach_m: float, progress_m: float | None = None) -> dict:
+    """Errors of the root floor path `frames.root_pos_m[:, (x, z)]` against the polyline, whether it reached the end,
+    and `covered_fraction`: the share of the path's length the walk covered (`progress_m`, the controller's
+    forward-tracked arc length, over the length; without it the arc length of the point nearest the last frame).
+    `followed` is False when the walk left the path (more than LEFT_PATH_M off it) or covered less than
+    COVERED_MIN of it, or did not reach the end: then the numbers describe a failure, not a result."""
     root = frames.root_pos_m[:, [0, 2]]
     err = distance_to_polyline(root, path_xz)
     end_d = float(np.linalg.norm(root[-1] - path_xz[-1]))
+    cum = polyline_arclength(path_xz)
+    if progress_m is None:
+        progress_m = project_on_polyline(root[-1], path_xz, cum, 0.0, float(cum[-1]))[0]
+    covered = float(np.clip(progress_m / max(float(cum[-1]), 1e-9), 0.0, 1.0))
+    reached = bool(end_d <= reach_m)
     return {
+        "covered_fraction": covered,
+        "left_path": bool(err.max() > LEFT_PATH_M),
+        "followed": bool(reached and covered >= COVERED_MIN and err.max() <= LEFT_PATH_M),
         "path_length_m": float(polyline_arclength(path_xz)[-1]),
         "walked_length_m": float(np.linalg.norm(np.diff(root, axis=0), axis=1).sum()),
         "mean_error_m": float(err.mean()),
         "max_error_m": float(err.max()),
         "end_distance_m": end_d,
-        "reached_end": bool(end_d <= reach_m),
+        "reached_end": reached,
     }
