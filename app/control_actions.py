@@ -12,14 +12,19 @@ import math
 
 import numpy as np
 
+from mgcore.base import validate
+
 from app.state import CONTROL_MODES, MIN_TRANSITION_RANGE, STEER_SPEED_RANGE, AppState
 
 
 def _finite_xz(value) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        a = np.zeros(0)
     if a.shape != (2,) or not np.all(np.isfinite(a)):
         raise ValueError(f"expected [x, z] (two finite numbers, metres), got {value!r}")
-    return a
+    return validate.check_floor_points(a, "[x, z]")[0]  # within the floor mg plans on (no overflow downstream)
 
 
 def _as_path(points) -> np.ndarray:
@@ -29,13 +34,20 @@ def _as_path(points) -> np.ndarray:
         a = np.zeros((0,))
     if a.ndim != 2 or a.shape[1] != 2 or len(a) < 2 or not np.all(np.isfinite(a)):
         raise ValueError("a path is a list of at least two [x, z] points (finite numbers, metres)")
+    a = validate.check_floor_points(a, "a path")
     if float(np.sum(np.linalg.norm(np.diff(a, axis=0), axis=1))) < 1e-6:
         raise ValueError("a path needs some length: all its points are the same")
     return a
 
 
 def _as_direction(value) -> np.ndarray:
-    d = _finite_xz(value)
+    try:
+        d = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        d = np.zeros(0)
+    if d.shape != (2,) or not np.all(np.isfinite(d)):
+        raise ValueError(f"expected [dx, dz] (two finite numbers), got {value!r}")
+    d = d / max(float(np.abs(d).max()), 1e-300)  # a direction of any size: scaled first, so its norm cannot overflow
     n = float(np.linalg.norm(d))
     if n < 1e-9:
         raise ValueError("a steering direction [dx, dz] must not be zero")
@@ -129,7 +141,7 @@ def _check_steer(value) -> None:
         if "speed_m_s" in value:
             s = value["speed_m_s"]
             if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s <= 0:
-                raise ValueError("steer speed_m_s must be a number > 0")
+                raise ValueError("steer speed_m_s must be a number > 0")  # clipped to STEER_SPEED_RANGE when set
     else:
         _as_direction(value)
 

@@ -69,10 +69,12 @@ def ui_scale_for_height(h: int) -> float:
 
 def load_script(path: str) -> list[dict]:
     """A JSON list of timed actions, each {"frame": N, <action>: value} (or "time_s" instead of "frame")."""
+    from mgcore.base.validate import ValidationError, read_text_file
+
     try:
-        actions = json.loads(Path(path).read_text())
-    except OSError as exc:
-        raise RecordError(f"{path}: {exc.strerror or exc}") from None
+        actions = json.loads(read_text_file(path, "script"))
+    except ValidationError as exc:
+        raise RecordError(str(exc)) from None
     except json.JSONDecodeError as exc:
         raise RecordError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg})") from None
     if not isinstance(actions, list):
@@ -186,8 +188,10 @@ class _FrameSink:
     """PNG frames (encoded by a background thread: zlib releases the GIL, so encoding overlaps the next frame's
     rendering) or one MP4 (imageio-ffmpeg's bundled ffmpeg, its own process). `encode_ms[i]` is frame i's cost."""
 
-    def __init__(self, out: Path, mp4: Path | None, size: tuple[int, int], fps: float, n_frames: int):
+    def __init__(self, out: Path, mp4: Path | None, size: tuple[int, int], fps: float, n_frames: int,
+                 names: tuple[Path, Path | None] | None = None):
         self.out, self.mp4, self.size = out, mp4, size
+        self._names = names or (out, mp4)  # the outputs' own names for messages (out and mp4 are temp places)
         self.encode_ms = [0.0] * n_frames
         self._writer = None
         self._queue = None
@@ -197,7 +201,7 @@ class _FrameSink:
 
             mp4.parent.mkdir(parents=True, exist_ok=True)
             self._writer = imageio_ffmpeg.write_frames(str(mp4), size, fps=fps, codec="libx264", pix_fmt_in="rgb24",
-                                                       quality=7, macro_block_size=2, ffmpeg_log_level="error",
+                                                       quality=7, macro_block_size=2, ffmpeg_log_level="quiet",
                                                        output_params=["-f", "mp4"])   # the temp name ends in .tmp
             self._writer.send(None)
         else:
@@ -216,34 +220,43 @@ class _FrameSink:
             if item is None:
                 return
             index, rgb = item
+            if self._error is not None:
+                continue  # after the first failure (a full disk) nothing more is written: the folder is dropped
             t0 = time.perf_counter()
             try:
-                iio.imwrite(self.out / f"frame_{index:05d}.png", rgb, compress_level=1)
+                # Encoded in memory, written through a file object closed here: a failing write (ENOSPC) raises
+                # once, in this thread, never again from an imageio plugin's __del__ at exit.
+                _write_bytes(self.out / f"frame_{index:05d}.png",
+                             iio.imwrite("<bytes>", rgb, extension=".png", compress_level=1))
             except BaseException as exc:  # noqa: BLE001 - re-raised in the recording thread
                 self._error = exc
             self.encode_ms[index] = (time.perf_counter() - t0) * 1e3
 
     def write(self, index: int, rgb: np.ndarray) -> None:
         if self._error is not None:
-            raise RecordError(f"cannot write frame {index}: {self._error}")
+            raise RecordError(f"{self._names[0]}: cannot write frame {index} ({_reason(self._error)})")
         if self._writer is not None:
             t0 = time.perf_counter()
             try:
                 self._writer.send(np.ascontiguousarray(rgb).tobytes())
             except (OSError, RuntimeError) as exc:   # ffmpeg quit (BrokenPipeError, or imageio-ffmpeg's report)
-                raise RecordError(f"cannot write frame {index} to {self.mp4}: ffmpeg stopped ({exc})") from None
+                raise RecordError(f"{self._names[1]}: cannot write frame {index}: ffmpeg stopped "
+                                  f"({_reason(exc)})") from None
             self.encode_ms[index] = (time.perf_counter() - t0) * 1e3
         else:
             self._queue.put((index, rgb))
 
     def close(self) -> None:
         if self._writer is not None:
-            self._writer.close()
+            try:
+                self._writer.close()  # ffmpeg writes the MP4's index now: a full disk fails here
+            except (OSError, RuntimeError) as exc:
+                raise RecordError(f"{self._names[1]}: cannot write the video ({_disk_reason(exc)})") from None
         else:
             self._queue.put(None)
             self._thread.join()
         if self._error is not None:
-            raise RecordError(f"cannot write the frames: {self._error}")
+            raise RecordError(f"{self._names[0]}: cannot write the frames ({_reason(self._error)})")
 
     def abort(self) -> None:
         """Stop after an error or Ctrl-C: ffmpeg is killed rather than left to finish a file that is thrown away."""
@@ -255,6 +268,24 @@ class _FrameSink:
         else:
             self._queue.put(None)
             self._thread.join()
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+
+
+def _reason(exc: BaseException) -> str:
+    """An OS error's reason in a few words ("No space left on device"), else the error's first line."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+
+
+def _disk_reason(exc: BaseException) -> str:
+    """ffmpeg reports a full disk inside a long log: say it in three words when it is there."""
+    text = str(exc)
+    return "No space left on device" if "No space left" in text else _reason(exc)
 
 
 def check_outputs(out: Path, mp4: Path | None, force: bool = False) -> None:
@@ -350,7 +381,7 @@ def record(opts: RecordOptions, log=print) -> dict:
     outputs = contextlib.ExitStack()
     tmp_out, tmp_mp4 = _open_outputs(outputs, opts.out, opts.mp4)
     try:
-        sink = _FrameSink(tmp_out, tmp_mp4, opts.size, opts.fps, n_frames)
+        sink = _FrameSink(tmp_out, tmp_mp4, opts.size, opts.fps, n_frames, names=(opts.out, opts.mp4))
     except BaseException:
         outputs.__exit__(*sys.exc_info())
         raise
@@ -457,7 +488,7 @@ def record(opts: RecordOptions, log=print) -> dict:
             "render_fps": 1e3 / max(float(np.mean(render_ms)), 1e-9), "renderer": ctx.info["GL_RENDERER"],
         },
     }
-    _commit(outputs, tmp_out / "session.json", result)
+    _commit(outputs, tmp_out / "session.json", result, opts.out)
     scene.release()
     if ui is not None:
         ui.release()
@@ -469,14 +500,20 @@ def record(opts: RecordOptions, log=print) -> dict:
     return result
 
 
-def _commit(outputs: contextlib.ExitStack, session_json: Path, result: dict) -> None:
+def _commit(outputs: contextlib.ExitStack, session_json: Path, result: dict, out: Path | None = None) -> None:
     """Write session.json beside the frames, then move the outputs into place (or remove them on an error)."""
     try:
         atomic_write_json(session_json, result)
-    except BaseException:
+    except BaseException as exc:
         outputs.__exit__(*sys.exc_info())
+        if isinstance(exc, OSError):
+            raise RecordError(f"{out or session_json.parent}: cannot write session.json ({_reason(exc)})") from None
         raise
-    outputs.close()
+    try:
+        outputs.close()
+    except OSError as exc:
+        raise RecordError(f"{out or session_json.parent}: cannot move the recording into place "
+                          f"({_reason(exc)})") from None
 
 
 def _lay_out_panels(state: AppState, session, display_size: tuple[float, float]) -> None:

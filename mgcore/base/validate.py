@@ -290,6 +290,30 @@ def check_scale_value(scale, option: str = "--scale") -> float | None:
 
 
 # ----------------------------------------------------------------------------------------------------------------
+# Input text files
+
+
+def read_text_file(path, what: str = "file") -> str:
+    """The text of a small input file (a path file, a script, a grid) as UTF-8 (a byte-order mark dropped). Every
+    problem is one ValidationError line naming the file: missing, a folder, unreadable, binary or not UTF-8."""
+    p = Path(path)
+    if p.is_dir():
+        raise ValidationError(f"{p}: is a folder, not a {what}")
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ValidationError(f"{p}: cannot read the {what} ({exc.strerror or exc})") from None
+    if b"\x00" in raw:
+        raise ValidationError(f"{p}: not a text file (it holds NUL bytes); a {what} is UTF-8 text")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise ValidationError(f"{p}:{line}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); "
+                              f"a {what} is UTF-8 text") from None
+
+
+# ----------------------------------------------------------------------------------------------------------------
 # Output paths
 
 # File kinds mg writes, how to recognise an existing file of that kind, and the extensions that belong to it.

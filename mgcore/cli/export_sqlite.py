@@ -36,9 +36,15 @@ def run(args: argparse.Namespace) -> int:
     result, dbs, _ = cached_databases(args, show_progress=not args.json)
     if result is None:  # the databases came from the cache; the clips' names and ranges still need the files
         result = load(args, quiet=True)
+    import sqlite3
+
     try:
         info = export_sqlite(args.out, result.groups, dbs, all_pairs=args.all)
-    except (OSError, ValueError) as exc:
+    except OSError as exc:  # the temp file is gone (atomic_path); the old OUT.db, if any, untouched
+        raise CLIError(f"{args.out}: cannot write ({exc.strerror or exc})") from None
+    except sqlite3.Error as exc:  # "database or disk is full", "disk I/O error"
+        raise CLIError(f"{args.out}: cannot write ({exc})") from None
+    except ValueError as exc:
         raise CLIError(f"{args.out}: {exc}") from None
     if args.json:
         print_json(info)

@@ -72,11 +72,11 @@ def parse_points(text: str, where: str = "--path") -> np.ndarray:
 def read_path_file(path: str) -> np.ndarray:
     import numpy as np
 
+    from mgcore.base.validate import read_text_file
+
+    text = read_text_file(path, "path file")
     try:
-        with open(path, encoding="utf-8") as f:
-            data = json.load(f)
-    except OSError as exc:
-        raise CLIError(f"{path}: {exc.strerror or exc}") from None
+        data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise CLIError(f"{path}: not JSON (line {exc.lineno}: {exc.msg})") from None
     if isinstance(data, dict):

@@ -157,11 +157,13 @@ def load_grid_file(path: str | os.PathLike) -> dict:
     """Read a grid file: TOML (.toml) or JSON (.json) with optional keys `modes` (list or "a,b"), `pc`, `lin`, `ang`
     (each a list of numbers, a "start:stop:step" / "a,b" string, or a table {start, stop, step}). Returns the keys
     found, parsed (GridError naming the file on any problem)."""
+    from mgcore.base.validate import ValidationError, read_text_file
+
     path = Path(path)
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise GridError(f"{path}: {exc.strerror or exc}") from None
+        raw = read_text_file(path, "grid file").encode("utf-8")
+    except ValidationError as exc:
+        raise GridError(str(exc)) from None
     if path.suffix.lower() == ".toml":
         try:
             import tomllib
