@@ -220,6 +220,8 @@ def available_memory_bytes() -> float:
 
 
 def format_bytes(n: float) -> str:
+    if n >= 1024**5:  # past tebibytes a size is a typo: three digits, not a 300-digit number
+        return f"{n:.3g} bytes"
     for unit, size in (("TiB", 1024**4), ("GiB", 1024**3), ("MiB", 1024**2), ("KiB", 1024)):
         if n >= size:
             return f"{n / size:.1f} {unit}"

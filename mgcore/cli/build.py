@@ -71,6 +71,7 @@ def cached_databases(args: argparse.Namespace, *, show_progress: bool = True):
 
     path = data_dir(args)
     params = params_from_args(args)
+    check_scale_args(args)  # --device, --scheduler: before the cache lookup, so a warm cache accepts no bad option
     loaded = {}
     warn = cache_warner(args.cache)
 
@@ -187,6 +188,28 @@ def add_scale_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default="cpu", metavar="DEV",
                         help="tile kernel device: cpu (numba, the default) or cuda / cuda:N (PyTorch on a CUDA "
                         "GPU); same candidates, fields within 1e-5 relative")
+
+
+def check_scale_args(args: argparse.Namespace) -> None:
+    """--device (a known name, usable here), --scheduler (an address or local:N within the cores) and
+    --scheduler-timeout, checked before any work or cache lookup; CLIError naming the option."""
+    if not hasattr(args, "device") and not hasattr(args, "scheduler"):
+        return
+    from mgcore.base.validate import check_number
+    from mgcore.database.distributed import SchedulerError, parse_scheduler
+    from mgcore.database.gpu import DeviceUnavailableError, resolve_device
+
+    try:
+        if str(getattr(args, "device", "cpu")).lower() != "cpu":
+            resolve_device(args.device)
+        if getattr(args, "scheduler", None) is not None:
+            parse_scheduler(args.scheduler)
+    except (SchedulerError, DeviceUnavailableError, ValueError) as exc:
+        msg = str(exc)
+        raise CLIError(msg if msg.startswith("--") else f"--device: {msg}" if "device" in msg else msg) from None
+    if getattr(args, "scheduler_timeout", None) is not None:
+        args.scheduler_timeout = check_number(args.scheduler_timeout, "--scheduler-timeout", lo=0.0, lo_open=True,
+                                              hi=3600.0, unit="s")
 
 
 def wants_scale(args: argparse.Namespace) -> bool:

@@ -159,6 +159,19 @@ class WarnOnce:
             print(f"{self.prefix}: {msg}", file=sys.stderr)
 
 
+def console(**kwargs):
+    """A rich Console for a command's output whose closed pipe (`mg info DIR | head -1`) raises BrokenPipeError, so
+    that mgcore.cli.main stops quietly with exit 0 as for every other output form (rich's own default exits 1)."""
+    from rich.console import Console
+
+    class _PipeConsole(Console):
+        def on_broken_pipe(self) -> None:
+            self.quiet = True
+            raise BrokenPipeError
+
+    return _PipeConsole(**kwargs)
+
+
 def print_json(obj) -> None:
     """`obj` as strict JSON (NaN and ±inf as null, mgcore.base.atomic.json_safe), serialised completely before the
     first byte is printed: never half a document."""

@@ -120,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def print_stats(info: dict) -> None:
-    from rich.console import Console
+    from mgcore.cli.common import console as console_
     from rich.table import Table
 
     def fmt(v):
@@ -137,7 +137,7 @@ def print_stats(info: dict) -> None:
     t.add_column("before pruning", justify="right")
     for key in ("nodes", "edges", "transitions", "density_report", "density_directed", "coverage", "mean_D", "max_D"):
         t.add_row(key, fmt(info[key]), fmt(info["before_pruning"][key]))
-    console = Console()
+    console = console_()
     if not console.is_terminal:
-        console = Console(width=200)  # piped output: don't wrap the table to 80 characters
+        console = console_(width=200)  # piped output: don't wrap the table to 80 characters
     console.print(t)

@@ -95,12 +95,12 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(info)
         return 0 if info["clips"] else 2
-    from rich.console import Console
+    from mgcore.cli.common import console as console_
     from rich.table import Table
 
-    console = Console()
+    console = console_()
     if not console.is_terminal:
-        console = Console(width=200)  # piped output: don't truncate columns to 80 characters
+        console = console_(width=200)  # piped output: don't truncate columns to 80 characters
     t = Table(title=f"clips in {info['root']}", title_justify="left")
     for col in ("clip", "group", "frames", "trimmed", "fps (native)", "s", "m/unit", "height m", "speed m/s",
                 "|p| kg·m/s", "|L| kg·m²/s"):

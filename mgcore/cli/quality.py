@@ -98,12 +98,12 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(info)
         return 0
-    from rich.console import Console
+    from mgcore.cli.common import console as console_
     from rich.table import Table
 
-    console = Console()
+    console = console_()
     if not console.is_terminal:
-        console = Console(width=200)
+        console = console_(width=200)
 
     def f(v, fmt):
         return "—" if v is None else format(v, fmt)

@@ -40,8 +40,12 @@ def parse_scheduler(spec: str) -> tuple[str, int | str]:
     text = str(spec).strip()
     if text.startswith("local"):
         _, _, count = text.partition(":")
-        if not count.isdigit() or int(count) < 1:
-            raise SchedulerError(f"--scheduler {spec!r}: use local:N with N >= 1 worker processes, e.g. local:2")
+        cores = os.cpu_count() or 1
+        if not count.isdigit() or not 1 <= int(count) <= cores:
+            # More single-threaded workers than cores only oversubscribe them, and 1000 processes never start
+            got = f" (this machine has {cores} cores)" if count.isdigit() and int(count) > cores else ""
+            raise SchedulerError(f"--scheduler {spec!r}: use local:N with 1 <= N <= {cores} worker processes{got}, "
+                                 f"e.g. local:{min(2, cores)}")
         return "local", int(count)
     if "://" not in text:
         raise SchedulerError(f"--scheduler {spec!r}: give a Dask scheduler address such as tcp://HOST:8786, or local:N")

@@ -188,8 +188,13 @@ def test_threads_per_task_share_a_hosts_cores(client):
 
 
 def test_parse_scheduler():
-    assert parse_scheduler("local:3") == ("local", 3)
+    import os
+
+    cores = os.cpu_count() or 1
+    assert parse_scheduler(f"local:{cores}") == ("local", cores)
     assert parse_scheduler("tcp://10.0.0.5:8786") == ("address", "tcp://10.0.0.5:8786")
+    with pytest.raises(SchedulerError, match=rf"1 <= N <= {cores} .*this machine has {cores} cores"):
+        parse_scheduler("local:1000")  # issue 24: bounded by the cores, not 1000 processes
     for bad in ("local", "local:0", "local:x", "10.0.0.5:8786"):
         with pytest.raises(SchedulerError, match="--scheduler"):
             parse_scheduler(bad)
