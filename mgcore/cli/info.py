@@ -64,6 +64,9 @@ def collect(args: argparse.Namespace) -> dict:
                 "height_m": round(stature if stature is not None else float(g.height_m[c]), 4),
                 "joint_extent_m": round(float(g.height_m[c]), 4),
                 "skeleton": int(g.skeleton_set[c]),
+                # The joint the motion is rooted at; a static top joint of the file above it is folded into it
+                "root_joint": g.skeleton.names[0],
+                "static_top_joint": g.clip_static_top[c],
                 "root_scale": round(float(g.root_scale[c]), 6),
                 "mean_speed_m_s": round(float(speed[c]), 4),
                 "mean_linear_momentum": round(float(p_norm[sl].mean()), 4),

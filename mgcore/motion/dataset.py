@@ -28,7 +28,14 @@ from mgcore.base.validate import ValidationError, check_memory, format_bytes
 from mgcore.motion import retarget
 from mgcore.motion import trim as trimming
 from mgcore.motion.bvh import BVHError, BVHFile, Skeleton, find_bvh_files, read_bvh
-from mgcore.motion.kinematics import euler_to_quat, forward_kinematics, resample, rest_pose_positions
+from mgcore.motion.kinematics import (
+    euler_to_quat,
+    forward_kinematics,
+    quat_mul,
+    quat_to_matrix,
+    resample,
+    rest_pose_positions,
+)
 
 # metres per file unit, by name (METHOD.md §5: CMU is (1/0.45)·2.54/100).
 UNIT_CANDIDATES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.056444}
@@ -81,6 +88,9 @@ class MotionGroup:
     skeleton_set: np.ndarray | None = None  # [C] int64 bone-length set of each clip (0 = the group skeleton's)
     root_scale: np.ndarray | None = None  # [C] factor applied to each clip's root translation by the retargeting
     load_options: dict = field(default_factory=dict)  # trim, root_offset, group_by: what else shaped the arrays
+    # [C] the file's top joint per clip, when it is a static node folded into the joint that carries the motion (the
+    # skeleton's root); None for clips rooted as written
+    clip_static_top: list | None = None
 
     def __post_init__(self) -> None:
         c = len(self.clip_names)
@@ -94,6 +104,8 @@ class MotionGroup:
             self.skeleton_set = np.zeros(c, dtype=np.int64)
         if self.root_scale is None:
             self.root_scale = np.ones(c)
+        if self.clip_static_top is None:
+            self.clip_static_top = [None] * c
 
     @property
     def dt_s(self) -> float:
@@ -181,6 +193,7 @@ class _Clip:
     warnings: list[str]
     trimmed: int = 0
     repaired: int = 0
+    static_top: str | None = None  # the file's static top joint, folded into its moving child (the root now)
 
     @property
     def fps(self) -> float:
@@ -221,8 +234,76 @@ def detect_scale(skeleton: Skeleton) -> tuple[float, float]:
     )
 
 
+# A top joint whose channels vary by no more than this (file units or degrees) over the clip is static.
+STATIC_TOP_TOLERANCE = 1e-4
+
+
+def moving_child_under_static_top(bvh: BVHFile) -> int | None:
+    """The joint that carries the motion when the file's top joint does not (another pipeline's static reference
+    node, the pelvis under it translating): the top joint's only child with channels, when the top joint's own
+    channels are constant and that child has position channels that change. None otherwise."""
+    sk = bvh.skeleton
+    kids = [k for k in np.flatnonzero(sk.parents == 0) if not sk.is_end_site[k]]
+    if len(kids) != 1 or bvh.n_frames < 2:
+        return None
+    cols = bvh.channel_columns()
+    top = bvh.motion[:, cols[0]]
+    if top.size and float(np.ptp(top, axis=0).max()) > STATIC_TOP_TOLERANCE:
+        return None
+    k = int(kids[0])
+    pos = [col for c, col in zip(bvh.channels[k], cols[k]) if c.endswith("position")]
+    if not pos or float(np.ptp(bvh.motion[:, pos], axis=0).max()) <= STATIC_TOP_TOLERANCE:
+        return None
+    return k
+
+
+def _subtree_bvh(bvh: BVHFile, k: int) -> BVHFile:
+    """`bvh` with joint `k`'s subtree only (k the new root): its joints, channels and motion columns."""
+    import dataclasses
+
+    sk = bvh.skeleton
+    keep = np.zeros(sk.n_joints, dtype=bool)
+    keep[k] = True
+    for j in range(k + 1, sk.n_joints):  # depth-first order: the subtree of k follows it
+        keep[j] = keep[sk.parents[j]] if sk.parents[j] >= 0 else False
+    index = np.cumsum(keep) - 1
+    parents = np.array([index[p] if p >= 0 and keep[p] else -1 for p in sk.parents[keep]], dtype=np.int64)
+    cols = bvh.channel_columns()
+    kept_cols = np.concatenate([cols[j] for j in np.flatnonzero(keep)]).astype(np.int64)
+    sub = Skeleton(tuple(n for n, m in zip(sk.names, keep) if m), parents, sk.offsets[keep], sk.is_end_site[keep])
+    return dataclasses.replace(bvh, skeleton=sub, channels=[bvh.channels[j] for j in np.flatnonzero(keep)],
+                               motion=bvh.motion[:, kept_cols])
+
+
 def _convert(bvh: BVHFile, name: str, scale: float | None, root_offset: str = "replace") -> _Clip:
-    """Raw channels → metres and quaternions at the native rate (the root position absolute, METHOD.md §5)."""
+    """Raw channels → metres and quaternions at the native rate (the root position absolute, METHOD.md §5).
+
+    A static top joint with one moving child (moving_child_under_static_top) is folded into that child, which
+    becomes the root: its constant transform is composed into the child's per-frame position and rotation (as
+    Blender's FK does), so alignment, trajectories, speed and control follow the joint that walks."""
+    carrier = moving_child_under_static_top(bvh)
+    if carrier is not None:
+        full, bvh = bvh, _subtree_bvh(bvh, carrier)
+        if scale is None:
+            try:
+                scale, _ = detect_scale(bvh.skeleton)
+            except ValueError as exc:
+                raise BVHError(bvh.path, None, str(exc)) from None
+        clip = _convert_channels(bvh, name, scale, root_offset)
+        top_q, top_p = _top_transform(full, scale, root_offset)
+        k = carrier
+        # The static top joint's transform composed into the carrier's: world = G_top · [R_k | t_k] per frame
+        clip.root_pos_m = top_p + _local_translation(full, k, scale, root_offset) @ quat_to_matrix(top_q).T
+        clip.local_quat[:, 0] = quat_mul(np.broadcast_to(top_q, clip.local_quat[:, 0].shape), clip.local_quat[:, 0])
+        clip.warnings.append(f"{bvh.path}: the top joint {full.skeleton.names[0]!r} is static and "
+                             f"{full.skeleton.names[k]!r} under it carries the motion: {full.skeleton.names[k]!r} is "
+                             "the motion's root (alignment, trajectories, speed and control follow it)")
+        clip.static_top = full.skeleton.names[0]
+        return clip
+    return _convert_channels(bvh, name, scale, root_offset)
+
+
+def _convert_channels(bvh: BVHFile, name: str, scale: float | None, root_offset: str = "replace") -> _Clip:
     warnings: list[str] = []
     sk = bvh.skeleton
     if scale is None:
@@ -262,6 +343,27 @@ def _convert(bvh: BVHFile, name: str, scale: float | None, root_offset: str = "r
                                     "mg keeps its mean offset")
     offsets_m[0] = 0.0  # the root's OFFSET is in root_pos_m now
     return _Clip(name, bvh, scale, root_pos, local_quat, offsets_m, warnings)
+
+
+def _local_translation(bvh: BVHFile, j: int, scale: float, root_offset: str) -> np.ndarray:
+    """`[F, 3]` joint j's translation in its parent's frame, metres: its OFFSET with the position channels
+    replacing (or, root_offset="add", added to) it on their axes."""
+    t = np.broadcast_to(bvh.skeleton.offsets[j] * scale, (bvh.n_frames, 3)).copy()
+    cols = bvh.channel_columns()[j]
+    for c, col in zip(bvh.channels[j], cols):
+        if c.endswith("position"):
+            axis = "XYZ".index(c[0])
+            t[:, axis] = bvh.motion[:, col] * scale + (t[:, axis] if root_offset == "add" else 0.0)
+    return t
+
+
+def _top_transform(bvh: BVHFile, scale: float, root_offset: str) -> tuple[np.ndarray, np.ndarray]:
+    """The (static) top joint's rotation `[4]` and position `[3]` at frame 0."""
+    rot = [(c[0], col) for c, col in zip(bvh.channels[0], bvh.channel_columns()[0]) if c.endswith("rotation")]
+    q = np.array([0.0, 0.0, 0.0, 1.0])
+    if rot:
+        q = euler_to_quat(bvh.motion[:1, [col for _, col in rot]], "".join(a for a, _ in rot))[0]
+    return q, _local_translation(bvh, 0, scale, root_offset)[0]
 
 
 def _trim(clip: _Clip) -> None:
@@ -440,4 +542,5 @@ def _assemble(gid: int, clips: list[_Clip], fps: float, options: dict) -> Motion
         skeleton_set=sets,
         root_scale=np.array(scales),
         load_options=dict(options),
+        clip_static_top=[c.static_top for c in clips],
     )
