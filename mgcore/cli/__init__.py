@@ -29,7 +29,18 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for name in COMMANDS:
         importlib.import_module(f"mgcore.cli.{name}").register(sub)
+    parser.subcommands = sub.choices  # name → its parser, for errors that name the subcommand
     return parser
+
+
+def _parse(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """parse_args, except that unknown options are reported by the subcommand's parser (`mg walk: error:
+    unrecognized arguments: --bogus`, with its usage), not by the top-level `mg`."""
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        sub = getattr(parser, "subcommands", {}).get(getattr(args, "command", None))
+        (sub or parser).error(f"unrecognized arguments: {' '.join(extra)}")
+    return args
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     from mgcore.cli.common import CLIError
 
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = _parse(parser, argv)
     try:
         code = int(args.func(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, inside the handler, not at interpreter exit

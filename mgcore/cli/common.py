@@ -61,6 +61,8 @@ def data_dir(args: argparse.Namespace) -> Path:
         if args.dir is None:
             raise CLIError(f"the built-in data set is missing at {path}; run `mg synth {path}` or give a folder")
         raise CLIError(f"{path}: no such file or folder")
+    if not (path.is_file() or path.is_dir()):  # /dev/null, a FIFO: exists, but holds no clips
+        raise CLIError(f"{path}: not a BVH file or folder (a device or other special file)")
     return path
 
 
@@ -133,6 +135,9 @@ def cache_warner(cache_dir=None):
     root = cache_root(cache_dir)
     problem = None
     try:
+        if root.exists() and not root.is_dir():
+            raise NotADirectoryError(0, f"{'$MG_CACHE_DIR' if not cache_dir else '--cache'} names a file, "
+                                        "not a folder")
         root.mkdir(parents=True, exist_ok=True)
         if not os.access(root, os.W_OK | os.X_OK):
             problem = "permission denied"

@@ -45,6 +45,8 @@ from mgcore.database.distance import (
 )
 from mgcore.motion.bvh import find_bvh_files
 
+# mgcore.motion.dataset.load_motions's keyword defaults (the first of TRIM_MODES, ROOT_OFFSET_MODES, GROUP_BY_MODES)
+LOAD_DEFAULTS = {"trim": "auto", "root_offset": "replace", "group_by": "names"}
 FORMAT_VERSION = 5  # bump when the kernel or the stored layout changes results
 _ALIGN = 64
 _CHUNK = 8 << 20
@@ -73,7 +75,9 @@ class DatabaseParams:
     def key_dict(self) -> dict:
         d = asdict(self)
         d["caps"] = {k: float(v) for k, v in sorted(self.caps.items())}
-        d["load"] = {k: str(v) for k, v in sorted(self.load.items())}
+        # The loader's defaults filled in: `mg build` passes them explicitly, the API leaves them out; the same
+        # data with the same options is one cache entry either way.
+        d["load"] = {k: str(v) for k, v in sorted({**LOAD_DEFAULTS, **self.load}.items())}
         d["format"] = FORMAT_VERSION
         d["code"] = code_hash()
         return d

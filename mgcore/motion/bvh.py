@@ -332,6 +332,8 @@ def _parse_motion(lines, motion_idx, skeleton, channels, path) -> BVHFile:
 def _show(token, n: int = 24) -> str:
     """A token as echoed in an error: its repr, cut to `n` characters (a run of NUL bytes is not echoed 100 times)."""
     token = str(token)
+    if not token.isprintable():  # NUL bytes and other binary: a glimpse, never the whole run
+        n = min(n, 4)
     return repr(token) if len(token) <= n else repr(token[:n]) + f"… ({len(token)} characters)"
 
 
