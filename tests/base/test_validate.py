@@ -231,3 +231,59 @@ def test_memory_budget_must_exist():
     assert "931.3 GiB" in one_line(e)
     with pytest.raises(ValidationError):
         v.check_budget(0)
+
+
+# ---- issue 24: numbers in range, capped time budgets, text files decoded by one helper --------------------------
+
+
+def test_floor_points_are_finite_and_on_the_floor():
+    import numpy as np
+
+    from mgcore.base.validate import FLOOR_EXTENT_M, check_floor_points
+
+    assert check_floor_points([[0, 0], [3, 4]], "--path").shape == (2, 2)
+    assert check_floor_points([3, 4], "goal").shape == (1, 2)
+    for bad, needle in (([[0, 0], [1e308, 0]], "1e\\+308 m from the origin"), ([[0, 0], [1e6, 0]], "±10000 m"),
+                        ([[0, np.nan]], "finite"), ([[0, 0, 0]], "pairs"), ("abc", "numbers")):
+        with pytest.raises(ValidationError, match=needle):
+            check_floor_points(bad, "--path")
+    assert check_floor_points([[FLOOR_EXTENT_M, -FLOOR_EXTENT_M]], "p").shape == (1, 2)
+
+
+def test_time_budgets_are_capped_given_or_defaulted():
+    from mgcore.base.validate import SECONDS_MAX, check_time_budget
+
+    assert check_time_budget(1e9) == SECONDS_MAX  # a default computed from a long path is capped too
+    assert check_time_budget(10.0, need_s=5.0) == 10.0
+    with pytest.raises(ValidationError, match="needs about 7500 s"):
+        check_time_budget(1e6, need_s=7500.0)
+    with pytest.raises(ValidationError, match="finite"):
+        check_time_budget(float("inf"))
+
+
+def test_a_huge_memory_size_is_printed_in_a_few_digits():
+    from mgcore.base.validate import check_budget
+
+    with pytest.raises(ValidationError) as info:
+        check_budget(1e300, physical=16 * 1024**3)
+    assert "1e+300 bytes" in str(info.value) and len(str(info.value)) < 120
+
+
+def test_text_files_decode_with_one_helper(tmp_path):
+    from mgcore.base.validate import read_text_file
+
+    good = tmp_path / "path.json"
+    good.write_bytes(b"\xef\xbb\xbf[[0, 0], [1, 0]]")
+    assert read_text_file(good) == "[[0, 0], [1, 0]]"
+    binary = tmp_path / "script.json"
+    binary.write_bytes(bytes(range(256)))
+    with pytest.raises(ValidationError, match=r"script\.json: not a text file \(it holds NUL bytes\)"):
+        read_text_file(binary, "script")
+    latin = tmp_path / "grid.json"
+    latin.write_bytes(b'{"pc": [0.1]}\n{"caf\xe9"}')
+    with pytest.raises(ValidationError, match=r"grid\.json:2: not UTF-8 text \(byte 0xe9"):
+        read_text_file(latin, "grid file")
+    with pytest.raises(ValidationError, match="is a folder, not a script"):
+        read_text_file(tmp_path, "script")
+    with pytest.raises(ValidationError, match="cannot read the script"):
+        read_text_file(tmp_path / "missing.json", "script")

@@ -220,3 +220,52 @@ def test_mg_walk_export_from_a_root_offset_file_stands_on_the_floor(tmp_path, ca
     add = load_motions(out, fps=0, root_offset="add").groups[0]
     np.testing.assert_array_equal(replace.world_pos_m, add.world_pos_m)
     assert np.abs(replace.world_pos_m[..., 1].min(axis=1)).max() < 0.05
+
+
+# ---- issue 24: huge values, duplicate joint names, binary tokens ---------------------------------------------------
+
+
+def _tiny_lines() -> list[str]:
+    return TINY.read_text().splitlines()
+
+
+@pytest.mark.parametrize("value", ["1e308", "-2e7", "1e300"])
+def test_a_huge_motion_value_is_an_error_naming_file_and_line(value):
+    lines = _tiny_lines()
+    row = lines.index("MOTION") + 4  # the second frame line (0-based)
+    vals = lines[row].split()
+    vals[3] = value
+    lines[row] = " ".join(vals)
+    with pytest.raises(BVHError, match=rf"clip\.bvh:{row + 1}: frame 1, value 4: '{value}' is out of range"):
+        parse_bvh_text("\n".join(lines), "clip.bvh")
+
+
+def test_a_huge_offset_is_an_error_naming_its_line():
+    text = TINY.read_text().replace("OFFSET 10.0 -45.0 0.0", "OFFSET 1e308 -45.0 0.0")
+    with pytest.raises(BVHError, match=r"clip\.bvh:8: OFFSET value '1e308' is out of range"):
+        parse_bvh_text(text, "clip.bvh")
+
+
+def test_values_up_to_the_limit_still_load():
+    from mgcore.motion.bvh import VALUE_MAX
+
+    lines = _tiny_lines()
+    row = lines.index("MOTION") + 3
+    vals = lines[row].split()
+    vals[4] = repr(VALUE_MAX)  # ten million degrees: unwrapped, but a number
+    lines[row] = " ".join(vals)
+    assert parse_bvh_text("\n".join(lines), "clip.bvh").motion[0, 4] == VALUE_MAX
+
+
+def test_two_joints_of_one_name_are_an_error_naming_both_lines():
+    text = TINY.read_text().replace("JOINT Spine", "JOINT Left   Leg")
+    with pytest.raises(BVHError, match=r"clip\.bvh:15: joint name 'Left Leg' is used twice \(line 6 and line 15\)"):
+        parse_bvh_text(text, "clip.bvh")
+
+
+def test_a_run_of_nul_bytes_is_not_echoed_in_full():
+    text = TINY.read_text().replace("OFFSET 10.0 -45.0 0.0", "OFFSET 10.0 -45.0 " + "\x00" * 100)
+    with pytest.raises(BVHError) as info:
+        parse_bvh_text(text, "clip.bvh")
+    msg = str(info.value)
+    assert msg.count("\\x00") <= 4 and "(100 characters)" in msg and len(msg) < 120

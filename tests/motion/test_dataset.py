@@ -146,3 +146,109 @@ def _scaled(group, factor):
 
     sk = dataclasses.replace(group.skeleton, offsets=group.skeleton.offsets * factor)
     return dataclasses.replace(group, skeleton=sk)
+
+
+# ---- issue 24: position channels on any joint; a static top joint above the joint that walks ----------------------
+
+
+def six_channel_with_static_top(src, top_rot_deg=(0.0, 0.0, 0.0), top_pos=(0.0, 0.0, 0.0)) -> str:
+    """`src` as another pipeline writes it: a static top joint 'Reference' above its root, and every joint with 6
+    channels (the non-root joints' position channels holding their OFFSET, as such exporters write them)."""
+    bvh = read_bvh(src)
+    sk, cols = bvh.skeleton, bvh.channel_columns()
+    children = [[] for _ in sk.names]
+    for j, p in enumerate(sk.parents):
+        if p >= 0:
+            children[p].append(j)
+    out = ["HIERARCHY", "ROOT Reference", "{", f"\tOFFSET {top_pos[0]!r} {top_pos[1]!r} {top_pos[2]!r}",
+           "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    data = [np.tile(np.array([*top_pos, top_rot_deg[2], top_rot_deg[0], top_rot_deg[1]], float), (bvh.n_frames, 1))]
+
+    def emit(j, depth):
+        pad = "\t" * depth
+        offset = f"{pad}\tOFFSET {' '.join(repr(float(v)) for v in sk.offsets[j])}"
+        if sk.is_end_site[j]:
+            out.extend([f"{pad}End Site", f"{pad}{{", offset, f"{pad}}}"])
+            return
+        chans, vals = list(bvh.channels[j]), bvh.motion[:, cols[j]]
+        if not any(c.endswith("position") for c in chans):
+            chans = ["Xposition", "Yposition", "Zposition", *chans]
+            vals = np.concatenate([np.tile(sk.offsets[j], (bvh.n_frames, 1)), vals], axis=1)
+        out.extend([f"{pad}JOINT {sk.names[j]}", f"{pad}{{", offset, f"{pad}\tCHANNELS {len(chans)} {' '.join(chans)}"])
+        data.append(vals)
+        for c in children[j]:
+            emit(c, depth + 1)
+        out.append(f"{pad}}}")
+
+    emit(0, 1)
+    out += ["}", "MOTION", f"Frames: {bvh.n_frames}", f"Frame Time: {bvh.frame_time_s!r}"]
+    rows = np.concatenate(data, axis=1)
+    return "\n".join(out) + "\n" + "\n".join(" ".join(repr(float(v)) for v in r) for r in rows) + "\n"
+
+
+@pytest.fixture(scope="module")
+def rerooted_pair(shared_bvh, tmp_path_factory):
+    """(original folder, the same clips with a static top joint and 6 channels everywhere)."""
+    base = tmp_path_factory.mktemp("static-top")
+    (base / "a").mkdir()
+    (base / "b").mkdir()
+    for name in ("walk_forward", "walk_and_turn_left", "run_forward"):
+        src = shared_bvh / "games105" / f"{name}.bvh"
+        (base / "a" / f"{name}.bvh").write_bytes(src.read_bytes())
+        (base / "b" / f"{name}.bvh").write_text(six_channel_with_static_top(src))
+    return base / "a", base / "b"
+
+
+def test_a_static_top_joint_is_folded_into_the_joint_that_walks(rerooted_pair):
+    a, b = (load_motions(p) for p in rerooted_pair)
+    ga, gb = a.groups[0], b.groups[0]
+    assert gb.skeleton.names == ga.skeleton.names and gb.skeleton.topology_key() == ga.skeleton.topology_key()
+    assert gb.clip_static_top == ["Reference"] * 3 and ga.clip_static_top == [None] * 3
+    np.testing.assert_allclose(gb.root_pos_m, ga.root_pos_m, atol=1e-9)
+    np.testing.assert_allclose(gb.world_pos_m, ga.world_pos_m, atol=1e-9)  # the same FK
+    np.testing.assert_allclose(gb.mean_root_speed_m_s(), ga.mean_root_speed_m_s(), rtol=1e-9)
+    assert ga.mean_root_speed_m_s().min() > 0.5  # it walks (not on the spot, as the mean offset made it)
+    assert any("'Reference' is static and 'RootJoint' under it carries the motion" in w for w in b.warnings)
+    assert not any("mean offset" in w for w in b.warnings)
+
+
+def test_the_folded_file_gives_the_same_walk(rerooted_pair, tmp_path):
+    from mgcore.database.cache import load_or_build
+    from mgcore.synthesis.graph import build_graph
+    from mgcore.synthesis.walk import Walker
+
+    walks = []
+    for folder in rerooted_pair:
+        group = load_motions(folder).groups[0]
+        (db,), _ = load_or_build([group], cache_dir=tmp_path / folder.name, warn=lambda msg: None)
+        frames = Walker(build_graph(db, group, "pointcloud", 0.05, 0, 0), seed=3).take_seconds(4.0)
+        walks.append(frames)
+    np.testing.assert_allclose(walks[1].root_pos_m, walks[0].root_pos_m, atol=1e-6)
+    np.testing.assert_allclose(walks[1].local_quat, walks[0].local_quat, atol=1e-6)
+
+
+def test_a_rotated_static_top_moves_the_root_as_blenders_fk_does(shared_bvh, tmp_path):
+    from mgcore.motion.kinematics import euler_to_quat, quat_to_matrix
+
+    src = shared_bvh / "games105" / "walk_forward.bvh"
+    (tmp_path / "b.bvh").write_text(six_channel_with_static_top(src, top_rot_deg=(0.0, 90.0, 0.0),
+                                                                top_pos=(3.0, 0.0, -2.0)))
+    ga = load_motions(src).groups[0]
+    gb = load_motions(tmp_path / "b.bvh").groups[0]
+    r = quat_to_matrix(euler_to_quat(np.array([[0.0, 0.0, 90.0]]), "ZXY"))[0]  # the file's Z X Y channels: Y 90°
+    # Every joint's world position is the top joint's fixed transform applied to the original's
+    np.testing.assert_allclose(gb.world_pos_m, ga.world_pos_m @ r.T + [3.0, 0.0, -2.0], atol=1e-6)
+    np.testing.assert_allclose(gb.mean_root_speed_m_s(), ga.mean_root_speed_m_s(), rtol=1e-6)
+
+
+def test_a_top_joint_that_moves_stays_the_root(shared_bvh, tmp_path):
+    src = shared_bvh / "games105" / "walk_forward.bvh"
+    text = six_channel_with_static_top(src)
+    lines = text.splitlines()
+    first = lines.index("MOTION") + 3
+    vals = lines[first].split()
+    vals[0] = "0.5"  # the top joint moves on one frame: not a static reference node
+    lines[first] = " ".join(vals)
+    (tmp_path / "moving.bvh").write_text("\n".join(lines) + "\n")
+    g = load_motions(tmp_path / "moving.bvh", trim="none").groups[0]
+    assert g.skeleton.names[0] == "Reference" and g.clip_static_top == [None]
