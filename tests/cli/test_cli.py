@@ -251,3 +251,202 @@ def test_bad_script_is_one_line_before_rendering(tmp_path):
     one_error_line(run_mg("record", "--script", str(script), "--out", str(tmp_path / "o"), "--seconds", "0.1"),
                    "action 0", "pc")
     assert not (tmp_path / "o").exists()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Issue 24: nothing of yours is overwritten, nothing crashes (docs/errors.md lists the lines)
+
+TINY = Path(__file__).resolve().parents[1] / "fixtures" / "good" / "tiny.bvh"
+
+
+def mg_main(capsys, *argv: str) -> tuple[int, str, str]:
+    """`mg ARGV` in this process: (exit status, stdout, stderr)."""
+    rc = main(list(argv))
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def one_line(rc: int, err: str, *needles: str) -> str:
+    assert rc == 2, err
+    err = err.strip()
+    assert "Traceback" not in err and err.count("\n") == 0 and ": error: " in err, err
+    for n in needles:
+        assert n in err, (n, err)
+    return err
+
+
+@pytest.fixture
+def foreign(tmp_path, monkeypatch):
+    """A user's mocap file and a folder of the user's files, and a ledger of mg's outputs of this test's own."""
+    monkeypatch.setenv("MG_CACHE_DIR", str(tmp_path / "ledger"))
+    mine = tmp_path / "mine.bvh"
+    mine.write_bytes(TINY.read_bytes())
+    folder = tmp_path / "my-folder"
+    folder.mkdir()
+    (folder / "walk_1.2.bvh").write_bytes(TINY.read_bytes())
+    (folder / "notes.txt").write_text("mine")
+    return mine, folder
+
+
+WRITERS_OVER_A_BVH = {
+    "walk": ["walk", "--seconds", "2", "--out", "{bvh}"],
+    "path": ["path", "--path", "0,0 4,0", "--out", "{bvh}"],
+    "export-sqlite": ["export-sqlite", "{data}", "{bvh}"],
+    "graphml": ["graph", "--mode", "pointcloud", "--pc", "0.1", "--graphml", "{bvh}"],
+    "screenshot": ["view", "--frames", "1", "--screenshot", "{bvh}"],
+    "view stats": ["view", "--frames", "1", "--stats", "{bvh}"],
+    "record mp4": ["record", "--seconds", "1", "--out", "{new}", "--mp4", "{bvh}"],
+}
+WRITERS_INTO_A_FOLDER = {
+    "record": ["record", "--seconds", "1", "--out", "{folder}"],
+    "sweep": ["sweep", "--out", "{folder}", "--no-fair"],
+    "synth": ["synth", "{folder}"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(WRITERS_OVER_A_BVH))
+def test_no_writing_command_replaces_a_foreign_bvh(name, foreign, tmp_path, capsys):
+    mine, _ = foreign
+    before = mine.read_bytes()
+    argv = [a.format(bvh=mine, data=TINY, new=tmp_path / "new") for a in WRITERS_OVER_A_BVH[name]]
+    rc, _, err = mg_main(capsys, *argv)
+    one_line(rc, err, str(mine))
+    assert mine.read_bytes() == before
+    assert not (tmp_path / "new").exists()
+
+
+@pytest.mark.parametrize("name", sorted(WRITERS_INTO_A_FOLDER))
+def test_no_writing_command_writes_into_a_folder_of_foreign_files(name, foreign, capsys):
+    _, folder = foreign
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    rc, _, err = mg_main(capsys, *[a.format(folder=folder) for a in WRITERS_INTO_A_FOLDER[name]])
+    one_line(rc, err, str(folder), "walk_1.2.bvh")
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+
+
+def test_walk_replaces_its_own_output_and_force_replaces_a_foreign_one(foreign, tmp_path, capsys):
+    mine, _ = foreign
+    cache = str(tmp_path / "cache")
+    out = tmp_path / "walk.bvh"
+    for _ in range(2):  # the second run replaces the first one's output without --force
+        rc, text, err = mg_main(capsys, "walk", "--seconds", "2", "--out", str(out), "--cache", cache)
+        assert rc == 0 and "wrote" in text, err
+    rc, _, err = mg_main(capsys, "path", "--path", "0,0 4,0", "--out", str(out), "--cache", cache)
+    one_line(rc, err, "mg walk's output, not mg path's", "--force")
+    rc, _, err = mg_main(capsys, "walk", "--seconds", "2", "--out", str(mine), "--cache", cache, "--force")
+    assert rc == 0 and mine.read_bytes() != TINY.read_bytes()
+
+
+def test_synth_rewrites_its_own_folder_and_the_builtin_set(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("MG_CACHE_DIR", str(tmp_path / "ledger"))
+    out = tmp_path / "clips"
+    assert mg_main(capsys, "synth", str(out), "--seed", "4")[0] == 0
+    assert mg_main(capsys, "synth", str(out), "--seed", "5")[0] == 0  # its own files, by the ledger
+    monkeypatch.setenv("MG_CACHE_DIR", str(tmp_path / "other-ledger"))
+    rc, _, err = mg_main(capsys, "synth", str(out), "--seed", "6")  # not known to this ledger: refused
+    one_line(rc, err, "did not write")
+    builtin = Path(__file__).resolve().parents[2] / "assets" / "clips"
+    copy = tmp_path / "builtin"
+    copy.mkdir()
+    for f in builtin.glob("*.bvh"):
+        (copy / f.name).write_bytes(f.read_bytes())
+    assert mg_main(capsys, "synth", str(copy))[0] == 0  # byte-identical to what it writes: a fresh clone's assets
+
+
+def _huge_clip(folder: Path) -> Path:
+    lines = TINY.read_text().splitlines()
+    row = lines.index("MOTION") + 4
+    vals = lines[row].split()
+    vals[0] = "1e308"
+    lines[row] = " ".join(vals)
+    bad = folder / "huge.bvh"
+    bad.write_text("\n".join(lines) + "\n")
+    return bad
+
+
+def test_info_json_with_a_huge_value_is_strict_json_and_names_the_line(tmp_path, capsys):
+    (tmp_path / "good.bvh").write_bytes(TINY.read_bytes())
+    _huge_clip(tmp_path)
+    rc, out, err = mg_main(capsys, "info", str(tmp_path), "--json")
+    info = json.loads(out, parse_constant=lambda c: pytest.fail(f"non-JSON token {c}"))
+    assert rc == 0 and len(info["clips"]) == 1
+    assert any("huge.bvh:34: frame 1, value 1: '1e308' is out of range" in e["message"] for e in info["errors"])
+
+
+def test_duplicate_joint_names_are_skipped_naming_both_lines(tmp_path, capsys):
+    (tmp_path / "dup.bvh").write_text(TINY.read_text().replace("JOINT Spine", "JOINT Left Leg"))
+    rc, _, err = mg_main(capsys, "info", str(tmp_path / "dup.bvh"))
+    assert rc == 2 and "dup.bvh:15: joint name 'Left Leg' is used twice (line 6 and line 15)" in err
+
+
+@pytest.mark.parametrize("option, needle", [
+    (["--device", "quantum"], "--device: unknown device 'quantum'"),
+    (["--scheduler", "notaurl"], "--scheduler 'notaurl'"),
+    (["--scheduler", "local:0"], "--scheduler 'local:0'"),
+    (["--scheduler", "local:1000"], "cores"),
+    (["--scheduler-timeout", "-1"], "--scheduler-timeout"),
+    (["--max-memory", "1e300"], "1e+300 bytes"),
+])
+def test_build_options_are_checked_before_the_cache_lookup(option, needle, tmp_path, capsys):
+    cache = str(tmp_path / "cache")
+    assert mg_main(capsys, "build", str(TINY), "--cache", cache)[0] == 0  # a warm cache
+    rc, _, err = mg_main(capsys, "build", str(TINY), "--cache", cache, *option)
+    assert len(one_line(rc, err, needle)) < 200
+
+
+@pytest.mark.parametrize("argv", [
+    ["info", str(TINY)],
+    ["info", str(TINY), "--json"],
+    ["quality", str(TINY)],
+    ["graph", "--mode", "pointcloud", "--pc", "0.1"],
+    ["graph", "--mode", "pointcloud", "--pc", "0.1", "--json"],
+    ["walk", "--seconds", "2"],
+    ["cache"],
+])
+def test_a_closed_pipe_exits_0_quietly_for_every_output_form(argv):
+    """`mg info DIR | head -1`: the reader has gone; mg stops without a word (the read end is closed at once,
+    so the first write fails whatever the output's size)."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        res = subprocess.run([sys.executable, "-m", "mgcore.cli", *argv], stdout=write_end, stderr=subprocess.PIPE,
+                             text=True, timeout=300)
+    finally:
+        os.close(write_end)
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr and "Broken pipe" not in res.stderr
+
+
+@pytest.mark.parametrize("command", [["path", "--path-file"], ["record", "--seconds", "1", "--out", "OUT", "--script"],
+                                     ["view", "--frames", "1", "--script"], ["sweep", "--out", "OUT", "--grid"]])
+def test_a_binary_text_input_is_one_line_naming_the_file(command, tmp_path, capsys):
+    f = tmp_path / "input.json"
+    f.write_bytes(b"\x00\x01\x02\xff\xfe binary")
+    argv = [a.replace("OUT", str(tmp_path / "out")) for a in command] + [str(f)]
+    rc, _, err = mg_main(capsys, *argv)
+    one_line(rc, err, "input.json: not a text file")
+
+
+def test_wording_of_special_files_and_options(tmp_path, monkeypatch, capsys):
+    rc, _, err = mg_main(capsys, "quality", os.devnull)
+    one_line(rc, err, "/dev/null: not a BVH file or folder (a device or other special file)")
+    blocker = tmp_path / "cache-file"
+    blocker.write_text("")
+    monkeypatch.setenv("MG_CACHE_DIR", str(blocker))
+    rc, _, err = mg_main(capsys, "build", str(TINY))
+    assert rc == 0 and "$MG_CACHE_DIR names a file, not a folder" in err and "File exists" not in err
+    with pytest.raises(SystemExit) as info:
+        main(["walk", "--bogus", "1"])
+    assert info.value.code == 2
+    assert "mg walk: error: unrecognized arguments: --bogus" in capsys.readouterr().err
+
+
+def test_info_says_which_joint_is_the_root_under_a_static_top(shared_bvh, tmp_path, capsys):
+    from tests.motion.test_dataset import six_channel_with_static_top
+
+    (tmp_path / "ref.bvh").write_text(six_channel_with_static_top(shared_bvh / "games105" / "walk_forward.bvh"))
+    rc, out, err = mg_main(capsys, "info", str(tmp_path / "ref.bvh"), "--json")
+    clip = json.loads(out)["clips"][0]
+    assert rc == 0 and clip["root_joint"] == "RootJoint" and clip["static_top_joint"] == "Reference"
+    assert clip["mean_speed_m_s"] > 0.5
+    assert "'RootJoint' is the motion's root" in err

@@ -479,3 +479,70 @@ def test_controllers_on_an_empty_graph_defer_to_the_clip(games105_db):
     w = Walker(g, seed=0)
     w.set_controller(c)
     assert len(w.take(50)) == 50 and c.route_xz().shape == (0, 2) and c.stats()["decisions"] == 0
+
+
+# ---- issue 24: coverage and honest failure, points and budgets in range ------------------------------------------
+
+
+def test_path_metrics_report_coverage_and_a_failed_walk(builtin_graph):
+    _, graph = builtin_graph
+    m, frames, ctl = path_walk(graph, SQUARE)
+    assert m["covered_fraction"] >= 0.9 and m["followed"] and not m["left_path"]
+    # Stopped by the budget after 3 s of a 24 m square: reported as what it is
+    m, frames, ctl = path_walk(graph, SQUARE, max_seconds=3.0)
+    assert not m["reached_end"] and not m["followed"] and m["covered_fraction"] < 0.3
+    # A walk that leaves the path: the root 5 m off it
+    off = np.array([[0.0, 5.0], [20.0, 5.0]])
+    m = control.path_metrics(frames, off, 1.0, progress_m=1.0)
+    assert m["left_path"] and not m["followed"] and m["covered_fraction"] == pytest.approx(1.0 / 20.0)
+
+
+def test_follow_path_refuses_points_off_the_floor_and_paths_past_the_budget(builtin_graph):
+    from mgcore.base.validate import ValidationError
+
+    _, graph = builtin_graph
+    with pytest.raises(ValidationError, match="1e\\+308 m from the origin"):
+        control.follow_path(graph, np.array([[0.0, 0.0], [1e308, 0.0]]))
+    with pytest.raises(ValidationError, match="the path is 9000 m long.*more than the 3600 s"):
+        control.follow_path(graph, np.array([[0.0, 0.0], [9000.0, 0.0]]))
+    with pytest.raises(ValueError, match="goal_xz: a point lies 1e\\+308 m"):
+        control.make_controller("goal", graph, goal_xz=[1e308, 0.0])
+    with pytest.raises(ValueError, match="speed_m_s must be a number from 0 to 20"):
+        control.make_controller("steer", graph, direction_xz=[1, 0], speed_m_s=1e308)
+
+
+@pytest.mark.parametrize("bad, match", [
+    (["--path", "0,0 1e308,0"], "1e\\+308 m from the origin"),
+    (["--path", "0,0 1e6,0"], "±10000 m"),
+    (["--path", "0,0 9000,0"], "needs about 7500 s, more than the 3600 s"),
+    (["--path", "0,0 10,0", "--speed", "1e308"], "--speed must be <= 20 m/s, got 1e\\+308"),
+])
+def test_cli_path_refuses_overflowing_and_endless_paths_at_once(bad, match, tmp_path):
+    import time
+
+    from mgcore.cli.common import CLIError
+
+    t0 = time.perf_counter()
+    with pytest.raises(CLIError, match=match):
+        run_cli(["path", *bad, "--cache", str(tmp_path / "cache")])
+    assert time.perf_counter() - t0 < 5.0  # refused before any work, never minutes of planning
+
+
+def test_cli_path_file_that_is_binary_is_one_line(tmp_path):
+    from mgcore.cli.common import CLIError
+
+    f = tmp_path / "p.json"
+    f.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\xff")
+    with pytest.raises(CLIError, match=r"p\.json: not a text file"):
+        run_cli(["path", "--path-file", str(f)])
+
+
+def test_cli_path_warns_when_the_walk_did_not_follow(builtin_db, tmp_path, capsys):
+    rc = run_cli(["path", "--path", "0,0 20,0", "--max-seconds", "3", "--cache", str(tmp_path / "cache"),
+                  "--json"])
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert rc == 0 and data["reached_end"] is False and data["followed"] is False
+    assert 0.0 <= data["covered_fraction"] < 0.5
+    lines = [ln for ln in captured.err.splitlines() if ln.startswith("warning: the walk did not follow")]
+    assert len(lines) == 1 and "the time limit (--max-seconds)" in lines[0]
