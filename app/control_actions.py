@@ -12,9 +12,8 @@ import math
 
 import numpy as np
 
-from mgcore.base import validate
-
 from app.state import CONTROL_MODES, MIN_TRANSITION_RANGE, STEER_SPEED_RANGE, AppState
+from mgcore.base import validate
 
 
 def _finite_xz(value) -> np.ndarray:

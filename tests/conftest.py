@@ -11,6 +11,20 @@ SHARED_BVH = PROJECT_ROOT.parent / "shared" / "data" / "bvh"
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 
 
+def pytest_configure(config):
+    """The tests never write into the user's cache folder: without $MG_CACHE_DIR they get a temporary one (removed
+    at the end of the session); with it, they use the folder it names (README.md, "Tests")."""
+    import atexit
+    import os
+    import shutil
+    import tempfile
+
+    if not os.environ.get("MG_CACHE_DIR"):
+        tmp = tempfile.mkdtemp(prefix="mg-test-cache-")
+        os.environ["MG_CACHE_DIR"] = tmp
+        atexit.register(shutil.rmtree, tmp, True)
+
+
 @pytest.fixture(scope="session")
 def shared_bvh() -> Path:
     """../shared/data/bvh (games105/, cmu131/), or skip: a fresh clone has no shared data; CI has it."""

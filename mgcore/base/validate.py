@@ -131,7 +131,7 @@ def check_positive(value, option: str, *, unit: str = "", allow_none: bool = Fal
     return check_number(value, option, lo=0.0, lo_open=True, unit=unit)
 
 
-def check_floor_points(value, option: str) -> "np.ndarray":
+def check_floor_points(value, option: str) -> np.ndarray:
     """Floor points `[P, 2]` (x, z in metres; a single [x, z] gives [1, 2]): finite and within FLOOR_EXTENT_M of the
     origin, so that planning, rendering and JSON never meet an overflow (1e308 squared is inf)."""
     import numpy as np

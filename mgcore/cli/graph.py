@@ -120,8 +120,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def print_stats(info: dict) -> None:
-    from mgcore.cli.common import console as console_
     from rich.table import Table
+
+    from mgcore.cli.common import console as console_
 
     def fmt(v):
         if v is None:

@@ -43,12 +43,14 @@ def register(sub) -> None:
     p.add_argument("--min-transition-s", type=float, default=0.5, metavar="S",
                    help="minimum seconds played along a clip between transitions (default 0.5)")
     p.add_argument("--max-seconds", type=float, default=None, metavar="S",
-                   help="give up after this long (default: 3 × the path length at the pace, + 10 s)")
+                   help="give up after this long (default: 3 × the path length at the pace, + 10 s; at most 3600 s "
+                   "either way: a longer path is refused)")
     p.add_argument("--no-cleanup", action="store_true", help="skip the footskate cleanup (on by default)")
     p.add_argument("--out", default=None, metavar="BVH", help="write the walk to this BVH file")
     p.add_argument("--json", action="store_true",
                    help="print JSON: frames, seconds, path_length_m, walked_length_m, mean_error_m, max_error_m, "
-                   "end_distance_m, reached_end, covered_fraction, left_path, followed, transitions, planning_ms_mean, planning_ms_max, quality, graph")
+                   "end_distance_m, reached_end, covered_fraction, left_path, followed, "
+                   "transitions, planning_ms_mean, planning_ms_max, quality, graph")
     p.set_defaults(func=run)
 
 
@@ -188,7 +190,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"path: {info['path_length_m']:.2f} m, walked {info['walked_length_m']:.2f} m in {info['frames']} frames "
           f"({info['seconds']:.2f} s at {group.fps:g} fps), {info['transitions']} transitions")
     print(f"error to the path: mean {info['mean_error_m']:.3f} m, max {info['max_error_m']:.3f} m; end "
-          f"{info['end_distance_m']:.2f} m from the last point ({'reached' if info['reached_end'] else 'not reached'}), "
+          f"{info['end_distance_m']:.2f} m from the last point "
+          f"({'reached' if info['reached_end'] else 'not reached'}), "
           f"{100 * info['covered_fraction']:.0f} % of the path covered")
     print(f"planning: {info['planning_ms_mean']:.2f} ms mean, {info['planning_ms_max']:.1f} ms max per decision "
           f"({info['decisions']} decisions, {info['plans']} plans)")

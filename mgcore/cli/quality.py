@@ -98,8 +98,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(info)
         return 0
-    from mgcore.cli.common import console as console_
     from rich.table import Table
+
+    from mgcore.cli.common import console as console_
 
     console = console_()
     if not console.is_terminal:

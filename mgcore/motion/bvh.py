@@ -181,8 +181,9 @@ class _HierarchyParser:
                         raise self.error(idx, f"{tokens[0]} without a name")
                     name = " ".join(body)  # names may contain spaces ("Bip01 Neck") or colons
                     if name in self.name_line:
-                        raise self.error(idx, f"joint name {_show(name)} is used twice (line {self.name_line[name] + 1} "
-                                         f"and line {idx + 1}); every joint needs its own name")
+                        first = self.name_line[name] + 1
+                        raise self.error(idx, f"joint name {_show(name)} is used twice (line {first} and line "
+                                         f"{idx + 1}); every joint needs its own name")
                     self.name_line[name] = idx
                 self.names.append(name)
                 self.parents.append(parent)
@@ -261,7 +262,8 @@ class _HierarchyParser:
         for name in names:
             canon = _CHANNEL_CANON.get(name.lower())
             if canon is None:
-                raise self.error(idx, f"unknown channel name {_show(name)} (expected one of {', '.join(CHANNEL_NAMES)})")
+                raise self.error(idx, f"unknown channel name {_show(name)} "
+                                 f"(expected one of {', '.join(CHANNEL_NAMES)})")
             if canon in out:
                 raise self.error(idx, f"channel {canon} listed twice")
             out.append(canon)

@@ -36,6 +36,7 @@ def _record(data: Path, out: Path, *extra: str) -> int:
 def sessions(shared_bvh, tmp_path_factory):
     """Three runs: with the UI and a script, the same again, and without the UI."""
     root = tmp_path_factory.mktemp("record")
+    before = os.environ.get("MG_CACHE_DIR")
     os.environ["MG_CACHE_DIR"] = str(root / "cache")
     script = root / "script.json"
     script.write_text(json.dumps(SCRIPT))
@@ -46,7 +47,10 @@ def sessions(shared_bvh, tmp_path_factory):
         assert _record(data, root / name, *extra) == 0
         runs[name] = root / name
     yield runs
-    os.environ.pop("MG_CACHE_DIR", None)
+    if before is None:
+        os.environ.pop("MG_CACHE_DIR", None)
+    else:
+        os.environ["MG_CACHE_DIR"] = before  # the session's temporary cache (tests/conftest.py)
 
 
 def _frame(run: Path, i: int) -> np.ndarray:
@@ -360,3 +364,70 @@ def test_a_scripted_goal_is_reached_and_the_trajectory_recorded(shared_bvh, tmp_
     q = s["quality"]
     assert q["frames"] == s["walk_frame"][-1] + 1 and 0 < q["foot_skate_m_s"] < 1.0
     assert {"foot_skate_blend_m_s", "source_foot_skate_m_s", "root_dv_transition_ratio"} <= set(q)
+
+
+# ---- issue 24: a full disk is one line, no finaliser tracebacks, no temp files --------------------------------------
+
+
+def test_a_full_disk_while_writing_frames_is_one_error_and_nothing_more(tmp_path, monkeypatch, capfd):
+    import errno
+    import gc
+
+    from app import record as rec
+
+    def full(path, data):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(rec, "_write_bytes", full)
+    sink = rec._FrameSink(tmp_path, None, (16, 16), 30.0, 4, names=(Path("out"), None))
+    frame = np.zeros((16, 16, 3), np.uint8)
+    sink.write(0, frame)
+    with pytest.raises(rec.RecordError, match=r"^out: cannot write the frames \(No space left on device\)$"):
+        for i in range(1, 4):
+            sink.write(i, frame)
+        sink.close()
+    sink.abort()
+    gc.collect()  # an imageio plugin left open would raise again from its __del__ here
+    assert "Exception ignored" not in capfd.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_during_a_recording_leaves_no_temp_folder(shared_bvh, tmp_path, monkeypatch, capsys):
+    import errno
+
+    from app import record as rec
+
+    def full(path, data):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(rec, "_write_bytes", full)
+    monkeypatch.setenv("MG_CACHE_DIR", str(tmp_path / "cache"))
+    rc = _record(shared_bvh / "games105", tmp_path / "rec")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and err[-1].startswith(f"mg record: error: {tmp_path / 'rec'}: cannot write")
+    assert "No space left on device" in err[-1] and not any("Traceback" in ln for ln in err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]  # no .rec.*.tmp left behind
+
+
+def test_a_binary_script_is_one_line(tmp_path):
+    from app.record import RecordError, load_script
+
+    f = tmp_path / "s.json"
+    f.write_bytes(b"\xff\xfe\x00\x00")
+    with pytest.raises(RecordError, match=r"s\.json: not a text file"):
+        load_script(str(f))
+
+
+def test_script_goals_and_paths_stay_on_the_floor(tmp_path):
+    from app.record import RecordError, load_script
+
+    for action, needle in (({"goal": [1e308, 0]}, "1e\\+308 m from the origin"),
+                           ({"path": [[0, 0], [0, 1e300]]}, "a path: a point lies"),
+                           ({"steer": [1e308, 1e308]}, None)):
+        f = tmp_path / "s.json"
+        f.write_text(json.dumps([{"frame": 0, **action}]))
+        if needle is None:  # a huge direction is only a direction: normalised without overflow
+            assert load_script(str(f))[0]["steer"] == [1e308, 1e308]
+            continue
+        with pytest.raises(RecordError, match=needle):
+            load_script(str(f))

@@ -182,3 +182,18 @@ def test_mg_build_json(clips, tmp_path, capsys):
     assert again["cached"] is True and again["pairs"] == out["pairs"]
     text = run_cli(["build", str(clips), "--cache", str(tmp_path / "c"), "--window", "5"], capsys)
     assert "window 5" in text
+
+
+def test_the_cli_and_the_api_share_one_cache_entry(tmp_path):
+    """Issue 24: `mg build` (which passes the loader's options) and `load_or_build([group])` (which leaves them
+    out) key the same data with the same fps and window alike."""
+    from mgcore.cli import build_parser
+    from mgcore.cli.build import params_from_args
+    from mgcore.database.cache import DatabaseParams, group_key
+    from mgcore.motion.dataset import load_motions
+    from tests.conftest import FIXTURES
+
+    group = load_motions(FIXTURES / "good" / "tiny.bvh").groups[0]
+    args = build_parser().parse_args(["build", str(FIXTURES / "good" / "tiny.bvh")])
+    assert group_key(group, params_from_args(args)) == group_key(group, DatabaseParams())
+    assert group_key(group, DatabaseParams(load={"trim": "none"})) != group_key(group, DatabaseParams())

@@ -312,3 +312,38 @@ def test_lost_inputs_are_sent_again(client, inputs, forces, reference, monkeypat
                                         **forces)
     assert len(calls) == 2
     assert_same_candidates(reference, got)
+
+
+def test_ctrl_c_stops_a_local_cluster_build_promptly_with_its_workers(shared_bvh, tmp_path):
+    """Issue 24: Ctrl-C (SIGINT to the terminal's process group) during `mg build --scheduler local:2` ends it and
+    its worker processes within seconds, leaving no half-written cache entry."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "mgcore.cli", "build", str(shared_bvh / "cmu131"), "--fps", "0", "--window", "10",
+           "--scheduler", "local:2", "--cache", str(tmp_path / "cache")]
+    proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(8.0)  # the cluster is up and the tiles are running (the whole build takes ~25 s on 2 cores)
+    os.killpg(proc.pid, signal.SIGINT)
+    t0 = time.perf_counter()
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("mg build was still running 20 s after Ctrl-C")
+    stopped_s = time.perf_counter() - t0
+    err = proc.stderr.read()
+    if proc.returncode == 0:
+        pytest.skip("the build finished before the interrupt (a fast machine)")
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+    assert stopped_s < 10.0
+    time.sleep(1.0)
+    import shutil
+
+    if shutil.which("pgrep"):
+        left = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True).stdout.split()
+        assert left == [], f"worker processes left running: {left}"
+    assert not list((tmp_path / "cache").glob("db-*.json"))

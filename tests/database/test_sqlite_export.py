@@ -125,3 +125,35 @@ def test_cli_distance_matches_database(shared_bvh, group_and_db, tmp_path, capsy
     bad = make_parser().parse_args(["distance", str(shared_bvh / "games105"), "--a", "nope:1", "--b", f"{name}:20"])
     with pytest.raises(CLIError):
         bad.func(bad)
+
+
+def test_cli_export_sqlite_onto_a_full_disk_is_one_line(tmp_path, monkeypatch, capsys):
+    """Issue 24: SQLite's "database or disk is full" is one line naming OUT.db, and no temp file is left."""
+    from pathlib import Path
+
+    from mgcore.cli import main
+    from mgcore.database import sqlite_export
+
+    real_connect = sqlite3.connect
+
+    class FullDisk:
+        def __init__(self, path, **kw):
+            self.con = real_connect(path, **kw)
+
+        def execute(self, *a):
+            return self.con.execute(*a)
+
+        def executemany(self, *a):
+            raise sqlite3.OperationalError("database or disk is full")
+
+        def close(self):
+            self.con.close()
+
+    monkeypatch.setattr(sqlite_export.sqlite3, "connect", FullDisk)
+    tiny = Path(__file__).resolve().parents[1] / "fixtures" / "good" / "tiny.bvh"
+    out = tmp_path / "out" / "x.db"
+    out.parent.mkdir()
+    rc = main(["export-sqlite", str(tiny), str(out), "--all", "--cache", str(tmp_path / "cache"), "--json"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err == f"mg export-sqlite: error: {out}: cannot write (database or disk is full)"
+    assert list(out.parent.iterdir()) == []
