@@ -8,17 +8,17 @@ from __future__ import annotations
 
 import argparse
 
-from mgcore.cli.common import CLIError, add_data_args, print_json
-from mgcore.cli.graph import add_graph_args, build, summary
+from mgcore.cli.common import CLIError, print_json
+from mgcore.cli.graph import build, summary
+from mgcore.cli.options import add_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("walk", help="synthesize a random walk over the motion graph and write it as BVH",
-                       description="Build the pruned motion graph for the thresholds, walk it at random from a "
-                       "seed (the same seed gives the same walk), blend each transition over the database window "
-                       "and write the motion as BVH on the group's skeleton.")
-    add_data_args(p)
-    add_graph_args(p)
+    p = add_command(sub, "walk", help="synthesize a random walk over the motion graph and write it as BVH",
+                    options=("data", "graph"), run=run, description="""
+        Build the pruned motion graph for the thresholds, walk it at random from a seed (the same seed gives the
+        same walk), blend each transition over the database window and write the motion as BVH on the group's
+        skeleton.""")
     p.add_argument("--seconds", type=float, default=60.0, help="length of the walk in seconds (default 60)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--policy", choices=("uniform", "weighted"), default="uniform",
@@ -37,17 +37,14 @@ def register(sub) -> None:
                    "mean_transition_distance, graph (the `mg graph` stats), quality "
                    "(mgcore.physics.quality.measure_walk: "
                    "foot_skate_m_s, foot_skate_blend_m_s, source_foot_skate_m_s, continuity ratios)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from mgcore.base.validate import check_frames, check_output_file, check_seconds, check_seed
+    from mgcore.base.validate import check_frames, check_output_file
 
-    args.seconds = check_seconds(args.seconds)
-    args.seed = check_seed(args.seed)
     if args.out:
         check_output_file(args.out, "bvh", force=args.force, option="--out", command="walk")
-    group, graph = build(args)
+    pipe, group, graph = build(args)
     if args.out:
         from mgcore.base.validate import check_not_input
 
@@ -56,10 +53,8 @@ def run(args: argparse.Namespace) -> int:
     # root [3] + local quaternions [J, 4] in float64, and the BVH text (~12 characters per channel)
     check_frames(args.seconds * group.fps, 8 * (3 + 4 * n_joints) + 12 * (3 + 3 * n_joints),
                  f"a {args.seconds:g} s walk at {group.fps:g} fps", "lower --seconds or --fps")
-    from mgcore.synthesis.walk import Walker
-
     try:
-        walker = Walker(graph, seed=args.seed, policy=args.policy, min_transition_s=args.min_transition_s)
+        walker = pipe.walker(graph, seed=args.seed, policy=args.policy, min_transition_s=args.min_transition_s)
     except ValueError as exc:
         raise CLIError(f"--min-transition-s: {exc}") from None
     frames = walker.take_seconds(args.seconds)
@@ -85,10 +80,8 @@ def run(args: argparse.Namespace) -> int:
     }
     if args.json:
         from mgcore.physics import quality
-        from mgcore.physics.body import build_body
 
-        body = build_body(group.skeleton, mass_kg=args.mass, table=args.body)
-        info["quality"] = quality.measure_walk(frames, group, body, graph.window,
+        info["quality"] = quality.measure_walk(frames, group, pipe.body(group), graph.window,
                                                transition_frames=[t.frame for t in walker.transitions])
         print_json(info)
         return 0

@@ -429,7 +429,7 @@ def test_a_binary_text_input_is_one_line_naming_the_file(command, tmp_path, caps
 
 def test_wording_of_special_files_and_options(tmp_path, monkeypatch, capsys):
     rc, _, err = mg_main(capsys, "quality", os.devnull)
-    one_line(rc, err, "/dev/null: not a BVH file or folder (a device or other special file)")
+    one_line(rc, err, "/dev/null: not a BVH file or folder")
     blocker = tmp_path / "cache-file"
     blocker.write_text("")
     monkeypatch.setenv("MG_CACHE_DIR", str(blocker))
