@@ -123,7 +123,7 @@ def handle_key(state: AppState, key: str) -> None:
 # -- panels ---------------------------------------------------------------------------------------------------------
 def gui_data(state: AppState) -> None:
     if panel("Data", 10, 10, state=state):
-        wrapped_text(f"folder: {state.folder}")
+        wrapped_text(f"folder: {_shown_folder(state.folder)}")
         wrapped_text(f"clips: {len(state.clip_names)}    frames: {state.n_frames}    fps: {state.fps:g}")
         if len(state.group_ids) > 1:
             idx = state.group_ids.index(state.group_id) if state.group_id in state.group_ids else 0
@@ -356,3 +356,18 @@ def draw_ui(state: AppState, viewport_w: float, viewport_h: float, heatmap=None)
 
 def _fmt(x, spec: str = ".4f") -> str:
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
+
+
+def _shown_folder(folder: str) -> str:
+    """The data folder as the Data panel shows it: the built-in set by name (its absolute place differs from one
+    install to the next, and a README figure must not depend on it), any other folder as given."""
+    from pathlib import Path
+
+    from mgcore.base.resources import default_data_dir
+
+    try:
+        if folder and Path(folder).resolve() == default_data_dir().resolve():
+            return "the built-in clips (assets/clips)"
+    except OSError:
+        pass
+    return folder

@@ -226,8 +226,11 @@ def test_cache_lists_entries_and_clears_only_its_own_files(one_clip, tmp_path):
 def test_walk_never_writes_over_an_input_clip(one_clip, tmp_path):
     clip = one_clip / "idle.bvh"
     before = clip.read_bytes()
+    # Not walk's own output (issue 24's rule refuses it first); with --force, still one of the inputs
     one_error_line(run_mg("walk", str(one_clip), "--window", "5", "--seconds", "1", "--out", str(clip),
-                          "--cache", str(tmp_path)), "input clips")
+                          "--cache", str(tmp_path)), "mg replaces only its own earlier output")
+    one_error_line(run_mg("walk", str(one_clip), "--window", "5", "--seconds", "1", "--out", str(clip),
+                          "--cache", str(tmp_path), "--force"), "input clips")
     assert clip.read_bytes() == before
 
 

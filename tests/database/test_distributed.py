@@ -339,7 +339,8 @@ def test_ctrl_c_stops_a_local_cluster_build_promptly_with_its_workers(shared_bvh
     err = proc.stderr.read()
     if proc.returncode == 0:
         pytest.skip("the build finished before the interrupt (a fast machine)")
-    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+    # The client's last word is one line; a worker caught while it starts may print dask's own traceback before it
+    assert proc.returncode == 130 and err.strip().splitlines()[-1] == "mg build: interrupted", err
     assert stopped_s < 10.0
     time.sleep(1.0)
     import shutil
