@@ -59,7 +59,10 @@ def main() -> int:
     cmds = readme_commands(text)
     with tempfile.TemporaryDirectory(prefix="mg-readme-") as tmp:
         clone = Path(tmp) / "mg"
-        subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()  # this checkout's commit (a worktree's, not the main one's)
+        subprocess.run(["git", "clone", "-q", "--no-checkout", str(ROOT), str(clone)], check=True)
+        subprocess.run(["git", "checkout", "-q", head], cwd=clone, check=True)
         shared = ROOT.parent / "shared"
         if shared.is_dir():
             os.symlink(shared, Path(tmp) / "shared")
