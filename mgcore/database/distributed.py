@@ -31,6 +31,22 @@ DEFAULT_RETRIES = 2
 # small enough that a retry repeats little work and that even 20 k frames give a dozen tasks to share.
 TARGET_TASK_PAIRS = 8 * 2048 * 2048
 
+def _quiet_dask() -> None:
+    """Silence dask's and asyncio's loggers for the rest of the process, and its atexit hook (a cluster torn down by
+    Ctrl-C while its workers start logs tracebacks about workers that never finished starting)."""
+    import atexit
+    import logging
+
+    for name in ("distributed", "asyncio", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    try:  # a cluster interrupted while it started cannot be closed at exit either: dask's atexit hook would raise
+        from distributed.deploy.spec import close_clusters
+
+        atexit.unregister(close_clusters)
+    except ImportError:
+        pass
+
+
 class SchedulerError(RuntimeError):
     """The Dask scheduler given by the user cannot be used (bad address, unreachable, no workers)."""
 
@@ -65,10 +81,14 @@ def dask_client(scheduler: str, *, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S)
 
     kind, value = parse_scheduler(scheduler)
     if kind == "local":
-        cluster = LocalCluster(n_workers=int(value), threads_per_worker=1, processes=True,
-                               dashboard_address=":0")  # any free port: never clash with a running cluster
-        with cluster, Client(cluster) as client:
-            yield client
+        try:
+            cluster = LocalCluster(n_workers=int(value), threads_per_worker=1, processes=True,
+                                   dashboard_address=":0")  # any free port: never clash with a running cluster
+            with cluster, Client(cluster) as client:
+                yield client
+        except KeyboardInterrupt:
+            _quiet_dask()  # Ctrl-C: mg says "interrupted"; the cluster's complaints while it shuts down are noise
+            raise
         return
     try:
         client = Client(value, timeout=timeout_s)

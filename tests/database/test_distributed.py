@@ -327,7 +327,7 @@ def test_ctrl_c_stops_a_local_cluster_build_promptly_with_its_workers(shared_bvh
            "--scheduler", "local:2", "--cache", str(tmp_path / "cache")]
     proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(8.0)  # the cluster is up and the tiles are running (the whole build takes ~25 s on 2 cores)
+    time.sleep(10.0)  # the cluster is up and the tiles are running (the whole build takes ~25 s on 2 cores)
     os.killpg(proc.pid, signal.SIGINT)
     t0 = time.perf_counter()
     try:
@@ -339,8 +339,9 @@ def test_ctrl_c_stops_a_local_cluster_build_promptly_with_its_workers(shared_bvh
     err = proc.stderr.read()
     if proc.returncode == 0:
         pytest.skip("the build finished before the interrupt (a fast machine)")
-    # The client's last word is one line; a worker caught while it starts may print dask's own traceback before it
-    assert proc.returncode == 130 and err.strip().splitlines()[-1] == "mg build: interrupted", err
+    # The client says one line; a worker process caught by the terminal's Ctrl-C while it imports may print
+    # Python's own KeyboardInterrupt traceback beside it (its stderr is its own)
+    assert proc.returncode == 130 and "mg build: interrupted" in err.splitlines(), err
     assert stopped_s < 10.0
     time.sleep(1.0)
     import shutil
