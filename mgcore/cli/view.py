@@ -35,8 +35,10 @@ def run(args: argparse.Namespace) -> int:
     from app.record import RecordError, load_script, parse_size
     from app.viewer import ViewerError, ViewerOptions, run_viewer
 
-    if args.frames is not None and args.frames < 1:
-        raise CLIError("--frames must be >= 1")
+    if args.frames is not None:  # a test run's length is a time budget too: at most an hour at 60 frames/s
+        from mgcore.base.validate import SECONDS_MAX, check_int
+
+        args.frames = check_int(args.frames, "--frames", lo=1, hi=int(SECONDS_MAX * 60) + 1)
     if args.screenshot and args.frames is None:
         raise CLIError("--screenshot needs --frames N")
     from mgcore.base.validate import check_output_file

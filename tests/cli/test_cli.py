@@ -453,3 +453,12 @@ def test_info_says_which_joint_is_the_root_under_a_static_top(shared_bvh, tmp_pa
     assert rc == 0 and clip["root_joint"] == "RootJoint" and clip["static_top_joint"] == "Reference"
     assert clip["mean_speed_m_s"] > 0.5
     assert "'RootJoint' is the motion's root" in err
+
+
+def test_every_time_budget_is_capped(capsys):
+    """`mg view --frames`, `mg walk --seconds`, `mg path --max-seconds`: a run's length is bounded, given or not."""
+    for argv, needle in ((["view", "--frames", "1000000000"], "--frames must be < 216001"),
+                         (["walk", "--seconds", "1e9"], "--seconds must be at most 3600 s"),
+                         (["path", "--path", "0,0 4,0", "--max-seconds", "1e9"], "--max-seconds must be <= 3600")):
+        rc, _, err = mg_main(capsys, *argv)
+        one_line(rc, err, needle)
