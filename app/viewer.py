@@ -293,10 +293,12 @@ def _save_screenshot(ctx, w: int, h: int, path: Path) -> None:
     ctx.copy_framebuffer(fbo, ctx.screen)
     rgb = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
     fbo.release()
-    from mgcore.base.atomic import atomic_path
+    from mgcore.base.atomic import atomic_write
 
-    with atomic_path(path) as tmp:
-        iio.imwrite(tmp, rgb, extension=".png")
+    # Encoded in memory, written through a file mg closes: a full disk is one OSError, never a second one from an
+    # imageio plugin's __del__ at exit; the temp file is removed (atomic_write)
+    data = iio.imwrite("<bytes>", rgb, extension=".png")
+    atomic_write(path, lambda f: f.write(data), mode="wb")
 
 
 def _write_stats(path: Path, timings: dict, loading_ms: list[float], ctx, size) -> None:
