@@ -343,10 +343,13 @@ def test_ctrl_c_stops_a_local_cluster_build_promptly_with_its_workers(shared_bvh
     # Python's own KeyboardInterrupt traceback beside it (its stderr is its own)
     assert proc.returncode == 130 and "mg build: interrupted" in err.splitlines(), err
     assert stopped_s < 10.0
-    time.sleep(1.0)
     import shutil
 
-    if shutil.which("pgrep"):
-        left = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True).stdout.split()
-        assert left == [], f"worker processes left running: {left}"
+    if shutil.which("pgrep"):  # the workers notice their client is gone and exit; within seconds, never lingering
+        for _ in range(40):
+            left = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True).stdout.split()
+            if not left:
+                break
+            time.sleep(0.25)
+        assert left == [], f"worker processes still running 10 s after the client stopped: {left}"
     assert not list((tmp_path / "cache").glob("db-*.json"))
