@@ -97,12 +97,13 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(info)
         return 0
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    from mgcore.cli.common import console as console_
+
+    console = console_()
     if not console.is_terminal:
-        console = Console(width=200)
+        console = console_(width=200)
 
     def f(v, fmt):
         return "—" if v is None else format(v, fmt)

@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from mgcore.base.validate import check_frames, check_output_file
 
     if args.out:
-        check_output_file(args.out, "bvh", force=args.force, option="--out")
+        check_output_file(args.out, "bvh", force=args.force, option="--out", command="walk")
     graph = matcher = None
     if args.method == "matching":
         from mgcore.cli.method import load_group
@@ -86,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
             write_bvh(args.out, group.skeleton, frames.root_pos_m, frames.local_quat, group.dt_s)
         except OSError as exc:
             raise CLIError(f"{args.out}: {exc.strerror or exc}") from None
+        from mgcore.base.outputs import remember
+
+        remember(args.out, "walk")
     info = {
         "method": args.method,
         "frames": len(frames),
