@@ -58,7 +58,7 @@ from mgcore.motion.kinematics import forward_kinematics, quat_conj, quat_mul, ya
 from mgcore.synthesis.features import DEFAULT_END_MARGIN_S, FeatureDatabase, FeatureWeights, build_features
 from mgcore.synthesis.search import build_index, search, warm_up
 from mgcore.synthesis.springs import damping, decay, quat_exp, quat_log, spring_to_velocity
-from mgcore.synthesis.walk import TransitionRecord, WalkFrame, WalkFrames, _heading
+from mgcore.synthesis.walk import TransitionRecord, WalkFrame, WalkFrames, _heading, take_through_cleanup
 
 METHODS = ("graph", "matching")
 DEFAULT_MOMENTUM_WEIGHT = 0.25  # chosen by bench/matching_compare.py on its selection seeds (docs/matching.md)
@@ -286,24 +286,9 @@ class Matcher:
         """The next n frames in bulk (the same frames n calls of next_frame() give). `ahead`: make up to that many
         frames now, to return later."""
         n = int(n)
-        st = self._stream
-        if not self._cleanup and not (st is not None and st.pending_raw() > 0):
-            self._n_out += max(n, 0)
-            return self._raw(n, ahead)
-        parts = []
-        if not self._cleanup:  # switched off: the frames already made come out as they are
-            k = min(n, st.pending_raw())
-            parts.append(st.pop_raw(k))
-            rest = self._raw(n - k)
-            parts.append((rest.root_pos_m, rest.local_quat, rest.world_pos_m, rest.blending, rest.clip, rest.frame))
-        else:
-            need = st.needed(n)
-            if need:
-                raw = self._raw(need)
-                st.push(raw.root_pos_m, raw.local_quat, raw.world_pos_m, raw.blending, raw.clip, raw.frame)
-            parts.append(st.pop(n))
+        frames = take_through_cleanup(self._stream, self._cleanup, n, lambda k: self._raw(k, ahead))
         self._n_out += max(n, 0)
-        return WalkFrames(*(np.concatenate(c) for c in zip(*parts, strict=True)))
+        return frames
 
     def _raw(self, n: int, ahead: int = 0) -> WalkFrames:
         """n raw frames, those made ahead first; when more must be made, max(n, ahead) are."""

@@ -197,6 +197,28 @@ class _Chunk:
         self.done = e
 
 
+
+def take_through_cleanup(stream, cleanup: bool, n: int, take_raw) -> WalkFrames:
+    """The next n frames of a synthesizer through its footskate cleanup (the walker's and the matcher's one rule).
+
+    `stream` is the synthesizer's mgcore.physics.footskate.StreamCleaner (or None), `take_raw(k)` makes its next k
+    raw frames. With cleanup on, the stream is filled as far as it needs and n cleaned frames come out; switched off,
+    the frames the stream already holds come out as they are, then raw ones (so no frame is lost or repeated)."""
+    if not cleanup and not (stream is not None and stream.pending_raw() > 0):
+        return take_raw(n)
+    if not cleanup:
+        k = min(n, stream.pending_raw())
+        rest = take_raw(n - k)
+        parts = [stream.pop_raw(k), (rest.root_pos_m, rest.local_quat, rest.world_pos_m, rest.blending, rest.clip,
+                                     rest.frame)]
+    else:
+        need = stream.needed(n)
+        if need:
+            raw = take_raw(need)
+            stream.push(raw.root_pos_m, raw.local_quat, raw.world_pos_m, raw.blending, raw.clip, raw.frame)
+        parts = [stream.pop(n)]
+    return WalkFrames(*(np.concatenate(c) for c in zip(*parts, strict=True)))
+
 class Walker:
     """A seeded random walk over a MotionGraph; `next_frame()` one frame at a time, `take(n)` in bulk."""
 
@@ -351,25 +373,9 @@ class Walker:
     def take(self, n: int) -> WalkFrames:
         """The next n frames in bulk (the same frames next_frame() would give)."""
         n = int(n)
-        if not self._cleanup and not self._stream_pending():
-            self._n_out += max(n, 0)
-            return self._take_raw(n)
-        parts = []
-        st = self._stream
-        if not self._cleanup:  # switched off: the frames already made come out as they are
-            k = min(n, st.pending_raw())
-            parts.append(st.pop_raw(k))
-            rest = self._take_raw(n - k)
-            parts.append((rest.root_pos_m, rest.local_quat, rest.world_pos_m, rest.blending, rest.clip, rest.frame))
-        else:
-            need = st.needed(n)
-            if need:
-                raw = self._take_raw(need)
-                st.push(raw.root_pos_m, raw.local_quat, raw.world_pos_m, raw.blending, raw.clip, raw.frame)
-            parts.append(st.pop(n))
+        frames = take_through_cleanup(self._stream, self._cleanup, n, self._take_raw)
         self._n_out += max(n, 0)
-        cols = list(zip(*parts, strict=True))
-        return WalkFrames(*(np.concatenate(c) for c in cols))
+        return frames
 
     @property
     def cleanup(self) -> bool:
