@@ -159,7 +159,7 @@ def run_viewer(opts: ViewerOptions, log=print) -> int:
                          ang=DEFAULT_ANG if opts.ang is None else opts.ang, seed=opts.seed, show_ui=opts.show_ui,
                          loading=True, folder=str(opts.folder), figure=opts.figure,
                          show_blend_tint=opts.blend_tint, min_transition_s=opts.min_transition_s,
-                         cleanup=opts.cleanup)
+                         cleanup=opts.cleanup, method=opts.method, momentum_weight=opts.momentum_weight)
         camera = OrbitCamera()
         control_input = ControlInput()
         loader = _Loader(opts, state, opts.group)
@@ -294,15 +294,15 @@ def _save_screenshot(ctx, w: int, h: int, path: Path) -> None:
     ctx.copy_framebuffer(fbo, ctx.screen)
     rgb = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
     fbo.release()
-    from mgcore.base.atomic import atomic_path
+    from mgcore.base.atomic import atomic_write
 
-    with atomic_path(path) as tmp:
-        iio.imwrite(tmp, rgb, extension=".png")
+    # Encoded in memory, written through a file mg closes: a full disk is one OSError, never a second one from an
+    # imageio plugin's __del__ at exit; the temp file is removed (atomic_write)
+    data = iio.imwrite("<bytes>", rgb, extension=".png")
+    atomic_write(path, lambda f: f.write(data), mode="wb")
 
 
 def _write_stats(path: Path, timings: dict, loading_ms: list[float], ctx, size) -> None:
-    import json
-
     warm = {k: v[10:] if len(v) > 20 else v for k, v in timings.items()}   # skip start-up frames
     out = {"renderer": ctx.info["GL_RENDERER"], "size": list(size), "frames": len(timings["frame"]),
            "mean_ms": {k: float(np.mean(v)) if v else None for k, v in warm.items()},
@@ -310,6 +310,6 @@ def _write_stats(path: Path, timings: dict, loading_ms: list[float], ctx, size) 
     out["fps"] = 1e3 / out["mean_ms"]["frame"] if out["mean_ms"]["frame"] else None
     out["loading"] = {"frames": len(loading_ms), "max_frame_ms": max(loading_ms) if loading_ms else None,
                       "seconds": sum(loading_ms) / 1e3}
-    from mgcore.base.atomic import atomic_write_text
+    from mgcore.base.atomic import atomic_write_json
 
-    atomic_write_text(path, json.dumps(out, indent=1) + "\n")
+    atomic_write_json(path, out)

@@ -34,9 +34,15 @@ def run(args: argparse.Namespace) -> int:
     check_output_file(args.out, "sqlite", force=args.force, option="OUT.db")
     pipe, dbs, _ = cached_databases(args, show_progress=not args.json)
     groups = pipe.groups if args.group is None else [pipe.group(args.group)]  # names and ranges need the clips
+    import sqlite3
+
     try:
         info = export_sqlite(args.out, groups, dbs, all_pairs=args.all)
-    except (OSError, ValueError) as exc:
+    except OSError as exc:  # the temp file is gone (atomic_path); the old OUT.db, if any, untouched
+        raise CLIError(f"{args.out}: cannot write ({exc.strerror or exc})") from None
+    except sqlite3.Error as exc:  # "database or disk is full", "disk I/O error"
+        raise CLIError(f"{args.out}: cannot write ({exc})") from None
+    except ValueError as exc:
         raise CLIError(f"{args.out}: {exc}") from None
     if args.json:
         print_json(info)

@@ -32,10 +32,14 @@ def register(sub) -> None:
                    help="skip the footskate cleanup (mgcore.physics.footskate: planted toes locked, two-bone leg IK), "
                    "on by default, to compare")
     p.add_argument("--out", default=None, metavar="BVH", help="write the walk to this BVH file")
+    from mgcore.cli.method import add_method_args
+
+    add_method_args(p)
     p.add_argument("--json", action="store_true",
-                   help="print JSON: frames, seconds, transitions (frame, from, to, D, lin, ang), "
-                   "mean_transition_distance, repeats (longest_repeat, forced_repeats, trap_edges: "
-                   "Walker.repeat_stats), graph (the `mg graph` stats), quality "
+                   help="print JSON: method, frames, seconds, transitions (frame, from, to, D, lin, ang; matching: D "
+                   "is the match cost), matching (options, searches), mean_transition_distance, repeats "
+                   "(longest_repeat, forced_repeats, trap_edges: Walker.repeat_stats; graph only), graph (the `mg "
+                   "graph` stats), quality "
                    "(mgcore.physics.quality.measure_walk: "
                    "foot_skate_m_s, foot_skate_blend_m_s, source_foot_skate_m_s, continuity ratios, against the source "
                    "clips' floors) and, with cleanup, quality_raw: the walk before cleanup on the same floor")
@@ -45,8 +49,14 @@ def run(args: argparse.Namespace) -> int:
     from mgcore.base.validate import check_frames, check_output_file
 
     if args.out:
-        check_output_file(args.out, "bvh", force=args.force, option="--out")
-    pipe, group, graph = build(args)
+        check_output_file(args.out, "bvh", force=args.force, option="--out", command="walk")
+    graph = matcher = None
+    if args.method == "matching":
+        from mgcore.cli.method import load_group
+
+        pipe, group, opts, momentum = load_group(args)
+    else:
+        pipe, group, graph = build(args)
     if args.out:
         from mgcore.base.validate import check_not_input
 
@@ -55,14 +65,22 @@ def run(args: argparse.Namespace) -> int:
     # root [3] + local quaternions [J, 4] in float64, and the BVH text (~12 characters per channel)
     check_frames(args.seconds * group.fps, 8 * (3 + 4 * n_joints) + 12 * (3 + 3 * n_joints),
                  f"a {args.seconds:g} s walk at {group.fps:g} fps", "lower --seconds or --fps")
-    try:
-        walker = pipe.walker(graph, seed=args.seed, policy=args.policy, min_transition_s=args.min_transition_s)
-    except ValueError as exc:
-        raise CLIError(f"--min-transition-s: {exc}") from None
+    if args.method == "matching":
+        from mgcore.synthesis.matching import Matcher
+
+        try:
+            walker = matcher = Matcher(group, seed=args.seed, momentum=momentum, options=opts)
+        except ValueError as exc:
+            raise CLIError(str(exc)) from None
+    else:
+        try:
+            walker = pipe.walker(graph, seed=args.seed, policy=args.policy, min_transition_s=args.min_transition_s)
+        except ValueError as exc:
+            raise CLIError(f"--min-transition-s: {exc}") from None
     frames = walker.take_seconds(args.seconds)
     raw_frames = frames
     if not args.no_cleanup:
-        frames = clean(frames, group, graph.window)
+        frames = clean(frames, group, matcher.blend_frames if matcher is not None else graph.window)
     if args.out:
         from mgcore.motion.bvh import write_bvh
 
@@ -70,39 +88,56 @@ def run(args: argparse.Namespace) -> int:
             write_bvh(args.out, group.skeleton, frames.root_pos_m, frames.local_quat, group.dt_s)
         except OSError as exc:
             raise CLIError(f"{args.out}: {exc.strerror or exc}") from None
+        from mgcore.base.outputs import remember
+
+        remember(args.out, "walk")
     info = {
+        "method": args.method,
         "frames": len(frames),
         "seconds": len(frames) * group.dt_s,
         "transitions": [t.to_dict() for t in walker.transitions],
         "mean_transition_distance": walker.mean_transition_distance,
-        "repeats": walker.repeat_stats(),
-        "graph": summary(graph, group),
         "cleanup": not args.no_cleanup,
     }
+    if matcher is not None:
+        from mgcore.cli.method import matching_info
+
+        info["matching"] = matching_info(matcher)
+        window = matcher.blend_frames
+    else:
+        info["repeats"] = walker.repeat_stats()
+        info["graph"] = summary(graph, group)
+        window = graph.window
     if args.json:
         from mgcore.physics import quality
 
         body = pipe.body(group)
         starts = [t.frame for t in walker.transitions]
         ref = quality.source_reference(group, body)
-        info["quality"] = quality.measure_walk(frames, group, body, graph.window, reference=ref,
-                                               transition_frames=starts)
+        info["quality"] = quality.measure_walk(frames, group, body, window, reference=ref, transition_frames=starts)
         if not args.no_cleanup:  # the same walk before cleanup, on the same floor (the source clips')
-            info["quality_raw"] = quality.measure_walk(raw_frames, group, body, graph.window, reference=ref,
+            info["quality_raw"] = quality.measure_walk(raw_frames, group, body, window, reference=ref,
                                                        transition_frames=starts)
         print_json(info)
         return 0
     mean = info["mean_transition_distance"]
-    print(f"walk: {info['frames']} frames ({info['seconds']:.2f} s at {group.fps:g} fps), "
-          f"{len(info['transitions'])} transitions, mean transition D "
-          + (f"{mean:.6g} m²" if mean is not None else "— (none taken)"))
-    g = info["graph"]
-    print(f"graph: {g['nodes']} nodes, {g['edges']} edges, {g['transitions']} transitions, "
-          f"coverage {g['coverage']:.3f} ({graph.mode})")
-    r = info["repeats"]
-    if r["trap_edges"] or r["forced_repeats"]:
-        print(f"gap: {r['trap_edges']} edges lead into loops the {args.min_transition_s:g} s gap cannot leave (not "
-              f"taken); longest repeat of one transition {r['longest_repeat']}, forced repeats {r['forced_repeats']}")
+    if matcher is not None:
+        m = info["matching"]
+        print(f"walk (motion matching): {info['frames']} frames ({info['seconds']:.2f} s at {group.fps:g} fps), "
+              f"{len(info['transitions'])} transitions, {m['searches']} searches "
+              f"({m['search_ms_mean']:.2f} ms mean), momentum weight {m['momentum_weight']:g}")
+    else:
+        print(f"walk: {info['frames']} frames ({info['seconds']:.2f} s at {group.fps:g} fps), "
+              f"{len(info['transitions'])} transitions, mean transition D "
+              + (f"{mean:.6g} m²" if mean is not None else "— (none taken)"))
+        g = info["graph"]
+        print(f"graph: {g['nodes']} nodes, {g['edges']} edges, {g['transitions']} transitions, "
+              f"coverage {g['coverage']:.3f} ({graph.mode})")
+        r = info["repeats"]
+        if r["trap_edges"] or r["forced_repeats"]:
+            print(f"gap: {r['trap_edges']} edges lead into loops the {args.min_transition_s:g} s gap cannot leave "
+                  f"(not taken); longest repeat of one transition {r['longest_repeat']}, forced repeats "
+                  f"{r['forced_repeats']}")
     if args.out:
         print(f"wrote {args.out}")
     return 0

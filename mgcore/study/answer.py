@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import math
 
-from mgcore.study.paired import DELTA
-from mgcore.study.paired import INCONCLUSIVE as INCONCLUSIVE_KIND
+from mgcore.study.levels import DELTA
+from mgcore.study.levels import INCONCLUSIVE as INCONCLUSIVE_KIND
 from mgcore.study.power import INJECTED, PAIRS, STUDY_METRICS, Study
 
 ANSWER_PAIRS = (("hybrid", "pointcloud"), ("hybrid", "random"), ("momentum", "pointcloud"), ("force", "pointcloud"),
@@ -143,7 +143,7 @@ METHOD_LINES = [
     "chosen on the sweep's 10 selection walks per graph. Each front graph is then scored on 200 fresh evaluation walks "
     "of 60 s whose seeds (and so start nodes) are the same for every arm (common random numbers), disjoint from the "
     "selection seeds. At each level the two arms' walks are paired by seed and compared on the log ratio of their "
-    "means (mgcore/study/paired.py): **lower / higher** only where significant after Holm's correction across the "
+    "means (mgcore/study/levels.py): **lower / higher** only where significant after Holm's correction across the "
     f"levels (α = 0.05); **equivalent** where two one-sided tests put the ratio within ±{100 * DELTA:.0f} %; otherwise "
     "**inconclusive**, with the minimum detectable effect at 80 % power (MDE). A comparison's verdict is the "
     "majority of its levels (lower/higher at more than half and none the other way; both ways: mixed). "

@@ -244,7 +244,7 @@ def write_answer_chart(studies: dict, path: str | Path, pairs=(("hybrid", "point
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mgcore.study.paired import DELTA
+    from mgcore.study.levels import DELTA
 
     names = [n for n, st in studies.items() if st is not None]
     if not names:

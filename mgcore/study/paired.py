@@ -1,17 +1,16 @@
-"""Paired verdicts (METHOD.md §12): lower / higher / equivalent within ±δ / inconclusive with the minimum detectable
-effect, for one comparison or for many (coverage levels) with a multiplicity correction.
+"""Paired verdicts for seed-replicated comparisons (METHOD.md §12): lower / higher / equivalent / inconclusive (MDE).
 
-The effect is the relative change of a's mean against b's, e = ā/b̄ − 1 (−0.2: a is 20 % lower), over n paired units
-(walks with the same seed and start on both arms: common random numbers). It is tested on the log scale,
-l = log ā − log b̄, whose delta-method standard error SE(l) = sd(a_i/ā − b_i/b̄) / √n uses the pairing (a positive
-correlation between a_i and b_i shrinks it), stays valid without one, and makes the verdict of a against b the
-mirror of b against a. Tests use Student's t with n − 1 degrees of freedom:
-- **lower / higher**: the two-sided p of l = 0 is significant (after Holm or Benjamini–Hochberg across levels);
-- **equivalent within ±δ**: two one-sided tests (TOST) reject |l| ≥ log(1 + δ) at α, i.e. the (1 − 2α) interval of
-  the ratio lies inside [1/(1 + δ), 1 + δ];
-- otherwise **inconclusive**, with the minimum detectable effect MDE = 1 − exp(−(t_{1−α/2} + t_{power}) · SE): the
-  smallest true reduction the design would have called significant with probability `power` (80 %).
-Never "not better" from a wide interval.
+Two arms run on the same seeds (common random numbers: the same paths, sticks, goals and start frames), so the
+per-seed differences d_i = arm_i − base_i carry the comparison. With n seeds, mean d̄ and standard error s/√n:
+- a two-sided paired t-test gives p; across the metrics of one comparison the p-values are Holm-adjusted;
+- "lower" / "higher" when the adjusted p < α (0.05);
+- else "equivalent within ±δ" when the 90 % interval of d̄ (two one-sided tests at α) lies inside ±δ·|mean base|
+  (δ = 10 %);
+- else "inconclusive (MDE x %)", x the minimum detectable effect at 80 % power, (t_{1−α/2} + t_{0.8})·s/√n, as a
+  percentage of |mean base|.
+A calibration (`calibrate`) runs the same verdicts on an A/A split (one arm's seeds against its other seeds: should say
+"lower"/"higher" at most at about the nominal rate) and on an injected effect (one half scaled by 0.8 against the
+other: "lower" wherever the design has the power to see 20 % without pairing).
 """
 
 from __future__ import annotations
@@ -20,188 +19,95 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
-LOWER, HIGHER, EQUIVALENT, INCONCLUSIVE = "lower", "higher", "equivalent", "inconclusive"
-KINDS = (LOWER, HIGHER, EQUIVALENT, INCONCLUSIVE)
-DELTA = 0.10  # ±10 %: the equivalence margin (half the report's claimed −19 %)
 ALPHA = 0.05
-POWER = 0.80
+POWER = 0.8
+DELTA = 0.10
 
 
 @dataclass(frozen=True)
-class Verdict:
-    """One paired comparison: `kind` (KINDS), `effect` = ā/b̄ − 1, its (1 − α) interval `ci`, `mde` (fraction, at
-    `POWER`), two-sided `p` (as tested: adjusted when the verdict came from `level_verdicts`), TOST `p_equiv`, units
-    `n`, margin `delta`."""
+class Paired:
+    """One paired comparison: n seeds, base mean, mean difference (arm − base) with its 95 % interval, p (raw), the
+    90 % interval (for equivalence), the minimum detectable effect (same units), and the percentages of |base mean|."""
 
-    kind: str
-    effect: float
-    ci: tuple[float, float]
-    mde: float
+    n: int
+    base_mean: float
+    arm_mean: float
+    diff: float
+    ci_lo: float
+    ci_hi: float
+    ci90_lo: float
+    ci90_hi: float
     p: float
-    p_equiv: float
-    n: int
-    delta: float = DELTA
+    mde: float
 
-    def words(self) -> str:
-        """'lower (−21 % [−30, −12])', 'equivalent within ±10 % (+2 % [−4, +8])', 'inconclusive, MDE 35 % (…)'."""
-        if not math.isfinite(self.effect):
-            return "not measurable"
-        est = f"{100 * self.effect:+.0f} % [{100 * self.ci[0]:+.0f}, {100 * self.ci[1]:+.0f}]"
-        if self.kind == EQUIVALENT:
-            return f"equivalent within ±{100 * self.delta:.0f} % ({est})"
-        if self.kind == INCONCLUSIVE:
-            return f"inconclusive, MDE {100 * self.mde:.0f} % ({est})"
-        return f"{self.kind} ({est})"
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "effect": self.effect, "ci": list(self.ci), "mde": self.mde, "p": self.p,
-                "p_equiv": self.p_equiv, "n": self.n, "delta": self.delta}
+    def pct(self, v: float) -> float:
+        return 100.0 * v / abs(self.base_mean) if self.base_mean else math.nan
 
 
-def _t():
-    from scipy.stats import t
-
-    return t
-
-
-def paired_stats(a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(log ratio l = log ā − log b̄, its delta-method SE, n) per row of paired samples `a, b [L, n]` (or `[n]`).
-    Pairs with a non-finite side are dropped per row; NaN where fewer than 2 pairs or a mean ≤ 0."""
-    a = np.atleast_2d(np.asarray(a, np.float64))
-    b = np.atleast_2d(np.asarray(b, np.float64))
-    if a.shape != b.shape:
-        raise ValueError(f"paired samples must have the same shape, got {a.shape} and {b.shape}")
-    ok = np.isfinite(a) & np.isfinite(b)
-    n = ok.sum(axis=1)
-    a0, b0 = np.where(ok, a, 0.0), np.where(ok, b, 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ma, mb = a0.sum(axis=1) / n, b0.sum(axis=1) / n
-        d = np.where(ok, a0 / ma[:, None] - b0 / mb[:, None], 0.0)  # Σ d = 0 by construction
-        se = np.sqrt((d * d).sum(axis=1) / (n - 1) / n)
-        lr = np.log(ma) - np.log(mb)
-    bad = (n < 2) | ~(ma > 0) | ~(mb > 0)
-    return np.where(bad, np.nan, lr), np.where(bad, np.nan, se), n
-
-
-def holm(p, alpha: float = ALPHA) -> np.ndarray:
-    """Holm's step-down adjusted p-values `[L]` (reject where adjusted p < alpha); NaN stays NaN."""
-    p = np.asarray(p, np.float64)
-    out = np.full(p.shape, np.nan)
-    idx = np.flatnonzero(np.isfinite(p))
-    m = idx.size
-    if m:
-        order = idx[np.argsort(p[idx], kind="stable")]
-        adj = np.maximum.accumulate(np.minimum(1.0, (m - np.arange(m)) * p[order]))
-        out[order] = adj
-    return out
-
-
-def benjamini_hochberg(p) -> np.ndarray:
-    """Benjamini–Hochberg adjusted p-values (q-values) `[L]`; NaN stays NaN."""
-    p = np.asarray(p, np.float64)
-    out = np.full(p.shape, np.nan)
-    idx = np.flatnonzero(np.isfinite(p))
-    m = idx.size
-    if m:
-        order = idx[np.argsort(p[idx], kind="stable")]
-        q = p[order] * m / np.arange(1, m + 1)
-        out[order] = np.minimum(1.0, np.minimum.accumulate(q[::-1])[::-1])
-    return out
-
-
-CORRECTIONS = {"holm": holm, "bh": lambda p, alpha=ALPHA: benjamini_hochberg(p), "none": lambda p, alpha=ALPHA: p}
-
-
-def level_verdicts(a, b, delta: float = DELTA, alpha: float = ALPHA, power: float = POWER,
-                   correction: str = "holm", extra_var=None) -> list[Verdict]:
-    """One Verdict per row (coverage level) of paired samples `a, b [L, n]`; "lower"/"higher" only where the
-    adjusted p (`correction`: "holm", "bh" or "none" across the L rows) is below alpha; equivalence by TOST at alpha
-    per row (each level's own claim, so no correction is needed for it). `extra_var` (a number or `[L]`): variance
-    of the log ratio that the paired units do not see (e.g. which of many equally good graphs an arm happened to
-    get), added to SE²."""
-    if correction not in CORRECTIONS:
-        raise ValueError(f"correction must be one of {sorted(CORRECTIONS)}, got {correction!r}")
-    lr, se, n = paired_stats(a, b)
-    if extra_var is not None:
-        se = np.sqrt(se * se + np.maximum(np.broadcast_to(np.asarray(extra_var, np.float64), se.shape), 0.0))
-    t = _t()
-    df = np.maximum(n - 1, 1)
-    m = math.log1p(delta)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        p = np.where(se > 0, 2.0 * t.sf(np.abs(lr / se), df), np.where(lr == 0, 1.0, 0.0))
-        p = np.where(np.isfinite(lr), p, np.nan)
-        p_lo = t.sf((lr + m) / se, df)  # H0: l ≤ −log(1 + δ)
-        p_hi = t.cdf((lr - m) / se, df)  # H0: l ≥ +log(1 + δ)
-        p_eq = np.where(se > 0, np.maximum(p_lo, p_hi), np.where(np.abs(lr) < m, 0.0, 1.0))
-        crit = t.ppf(1.0 - alpha / 2.0, df)
-        mde = -np.expm1(-(crit + t.ppf(power, df)) * se)
-    adj = CORRECTIONS[correction](p, alpha)
-    out = []
-    for i in range(lr.shape[0]):  # a few dozen levels
-        if not math.isfinite(lr[i]):
-            out.append(Verdict(INCONCLUSIVE, math.nan, (math.nan, math.nan), math.nan, math.nan, math.nan, int(n[i]),
-                               delta))
-            continue
-        if adj[i] < alpha:
-            kind = LOWER if lr[i] < 0 else HIGHER
-        elif p_eq[i] < alpha:
-            kind = EQUIVALENT
-        else:
-            kind = INCONCLUSIVE
-        half = crit[i] * se[i] if se[i] > 0 else 0.0
-        out.append(Verdict(kind, float(math.expm1(lr[i])), (float(math.expm1(lr[i] - half)),
-                                                            float(math.expm1(lr[i] + half))),
-                           float(mde[i]), float(adj[i]), float(p_eq[i]), int(n[i]), delta))
-    return out
-
-
-def paired_verdict(a, b, delta: float = DELTA, alpha: float = ALPHA, power: float = POWER) -> Verdict:
-    """The Verdict of a against b over paired units `a, b [n]` (e.g. per-walk numbers of two arms with the same
-    seeds): see the module docstring. `delta` is the equivalence margin as a fraction (0.10: ±10 %)."""
-    return level_verdicts(np.asarray(a, np.float64)[None], np.asarray(b, np.float64)[None], delta, alpha, power,
-                          "none")[0]
-
-
-@dataclass(frozen=True)
-class Summary:
-    """Verdicts over the levels of one comparison: counts per kind, the overall verdict and the median MDE."""
-
-    kind: str
-    counts: dict
-    n: int
-    median_effect: float
-    median_mde: float
-
-    def words(self) -> str:
-        c = self.counts
-        tail = (f"lower at {c[LOWER]}, higher at {c[HIGHER]}, equivalent at {c[EQUIVALENT]}, inconclusive at "
-                f"{c[INCONCLUSIVE]} of {self.n} levels; median change {100 * self.median_effect:+.0f} %, median MDE "
-                f"{100 * self.median_mde:.0f} %")
-        if self.kind == INCONCLUSIVE:
-            return f"inconclusive (MDE {100 * self.median_mde:.0f} %; {tail})"
-        return f"{self.kind} ({tail})"
-
-
-def summarize_levels(verdicts: list[Verdict]) -> Summary:
-    """The overall verdict of a comparison over its levels: "lower" ("higher") where a majority of the levels is
-    significantly lower (higher) and none the other way; "mixed" where both occur; "equivalent" where a majority
-    is equivalent and none differs; else "inconclusive" (with the median MDE); "not measurable" without levels."""
-    vs = [v for v in verdicts if math.isfinite(v.effect)]
-    counts = {k: sum(v.kind == k for v in vs) for k in KINDS}
-    n = len(vs)
-    eff = float(np.median([v.effect for v in vs])) if vs else math.nan
-    mde = float(np.median([v.mde for v in vs])) if vs else math.nan
-    if n == 0:
-        kind = "not measurable"
-    elif counts[LOWER] and counts[HIGHER]:
-        kind = "mixed"
-    elif counts[LOWER] * 2 > n:
-        kind = LOWER
-    elif counts[HIGHER] * 2 > n:
-        kind = HIGHER
-    elif counts[EQUIVALENT] * 2 > n and not (counts[LOWER] or counts[HIGHER]):
-        kind = EQUIVALENT
+def paired(arm, base, alpha: float = ALPHA, power: float = POWER) -> Paired:
+    """The paired t statistics of `arm` against `base` (`[n]` each, matched by seed)."""
+    a, b = np.asarray(arm, np.float64), np.asarray(base, np.float64)
+    if a.shape != b.shape or a.ndim != 1 or a.shape[0] < 2:
+        raise ValueError(f"paired comparison needs two [n] arrays with n >= 2, got {a.shape} and {b.shape}")
+    d = a - b
+    n = d.shape[0]
+    md = float(d.mean())
+    se = float(d.std(ddof=1)) / math.sqrt(n)
+    t2 = float(stats.t.ppf(1.0 - alpha / 2.0, n - 1))
+    t1 = float(stats.t.ppf(1.0 - alpha, n - 1))
+    tp = float(stats.t.ppf(power, n - 1))
+    if se > 0:
+        p = float(2.0 * stats.t.sf(abs(md) / se, n - 1))
     else:
-        kind = INCONCLUSIVE
-    return Summary(kind, counts, n, eff, mde)
+        p = 0.0 if md != 0 else 1.0
+    return Paired(n=n, base_mean=float(b.mean()), arm_mean=float(a.mean()), diff=md, ci_lo=md - t2 * se,
+                  ci_hi=md + t2 * se, ci90_lo=md - t1 * se, ci90_hi=md + t1 * se, p=p, mde=(t2 + tp) * se)
+
+
+def holm(pvalues) -> np.ndarray:
+    """Holm's step-down adjusted p-values (same order as given)."""
+    p = np.asarray(pvalues, np.float64)
+    order = np.argsort(p)
+    m = p.shape[0]
+    adj = np.empty(m)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        adj[i] = running
+    return adj
+
+
+def verdict(c: Paired, p_adjusted: float, alpha: float = ALPHA, delta: float = DELTA) -> str:
+    """The words for one comparison (module docstring)."""
+    if p_adjusted < alpha:
+        return "lower" if c.diff < 0 else "higher"
+    bound = delta * abs(c.base_mean)
+    if c.ci90_lo >= -bound and c.ci90_hi <= bound:
+        return f"equivalent within ±{100 * delta:.0f} %"
+    mde = c.pct(c.mde)
+    return f"inconclusive (MDE {mde:.0f} %)" if np.isfinite(mde) else "inconclusive"
+
+
+def verdicts(arms: dict, bases: dict, alpha: float = ALPHA, delta: float = DELTA) -> dict:
+    """Per metric name, (Paired, Holm-adjusted p, verdict) for `arms[name]` against `bases[name]`; the Holm family is
+    the metrics given."""
+    names = list(arms)
+    cs = [paired(arms[k], bases[k], alpha) for k in names]
+    adj = holm([c.p for c in cs])
+    return {k: (c, float(a), verdict(c, float(a), alpha, delta)) for k, c, a in zip(names, cs, adj, strict=True)}
+
+
+def calibrate(values: dict, alpha: float = ALPHA, delta: float = DELTA) -> dict:
+    """The instrument's checks on one arm's per-seed values `{metric: [n]}`: A/A (the first half of the seeds against
+    the second half, paired by position: the same arm on other paths, sticks and goals) and an injected −20 % effect
+    (the first half × 0.8 against the second half: a real effect amid the seed-to-seed spread, with no pairing to
+    help). Returns {"aa": verdicts, "injected": verdicts}."""
+    vals = {k: np.asarray(v, np.float64) for k, v in values.items()}
+    n = min(v.shape[0] for v in vals.values()) // 2
+    first = {k: v[:n] for k, v in vals.items()}
+    second = {k: v[n:2 * n] for k, v in vals.items()}
+    aa = verdicts(first, second, alpha, delta)
+    inj = verdicts({k: 0.8 * v for k, v in first.items()}, second, alpha, delta)
+    return {"aa": aa, "injected": inj}

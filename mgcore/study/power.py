@@ -11,7 +11,7 @@ Design
    numbers: the same seeds, so the same random stream and the same relative start node), disjoint from the selection
    seeds (`EVAL_SEED0` on): what a graph is worth is never measured on the walks that chose it. The walks are the
    exact path-only replays of mgcore.study.sweep and mgcore.study.replay_quality.
-3. **Compare.** At each level, the two arms' per-walk values are paired by seed: mgcore.study.paired.level_verdicts
+3. **Compare.** At each level, the two arms' per-walk values are paired by seed: mgcore.study.levels.level_verdicts
    (Holm across the levels; equivalence within ±δ by TOST; otherwise inconclusive with the MDE).
    Walks alone are not the only noise: two random filters of equal strength (the control with two seeds) give
    different graphs whose true values differ, by more than 200 walks can ignore. That *graph-realization* variance
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mgcore.study.paired import (
+from mgcore.study.levels import (
     ALPHA,
     DELTA,
     EQUIVALENT,

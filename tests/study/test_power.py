@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mgcore.study import power
-from mgcore.study.paired import LOWER, level_verdicts, summarize_levels
+from mgcore.study.levels import LOWER, level_verdicts, summarize_levels
 from mgcore.study.sweep import FineGrids, make_grid, run_sweep
 
 
