@@ -159,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_cleanup:
         from mgcore.cli.walk import clean
 
-        frames = clean(frames, group, graph.window)
+        frames = clean(frames, group, graph.window if graph is not None else walker.blend_frames)
     wall_s = time.perf_counter() - t0
     if args.out:
         from mgcore.motion.bvh import write_bvh
