@@ -23,6 +23,7 @@ def collect(args: argparse.Namespace) -> dict:
     import numpy as np
 
     from mgcore.physics.body import GRAVITY_M_S2, body_table, build_body, compute_momentum, estimate_stature_m
+    from mgcore.physics.turning import turn_stats
 
     result = load(args, quiet=True, allow_empty=True)
     if not result.groups and not args.json:
@@ -45,6 +46,7 @@ def collect(args: argparse.Namespace) -> dict:
         p_norm = np.linalg.norm(mom.linear, axis=1)
         l_norm = np.linalg.norm(mom.angular, axis=1)
         body_weight_n = body.total_mass_kg * -GRAVITY_M_S2[1]
+        turning = turn_stats(g, mom)  # facing rate, speed, lean and momenta while turning; step time
         for c in range(g.n_clips):
             sl = g.clip_slice(c)
             stature = statures[int(g.skeleton_set[c])]
@@ -71,6 +73,7 @@ def collect(args: argparse.Namespace) -> dict:
                 # METHOD.md §8: F_grf = dp/dt − M g; in walking its vertical part averages M·g, peaks 1.1–1.3 M·g.
                 "mean_vertical_grf_n": round(float(mom.grf_n[sl, 1].mean()), 2),
                 "peak_vertical_grf_body_weights": round(float(mom.grf_n[sl, 1].max() / body_weight_n), 4),
+                "turning": turning[c],
             })
         joints = [n for n, end in zip(g.skeleton.names, g.skeleton.is_end_site) if not end]
         groups.append({"id": g.id, "joints": joints, "clips": list(g.clip_names), "frames": g.n_frames,

@@ -115,7 +115,12 @@ def standing_hip_height_m() -> float:
 
 @dataclass(frozen=True)
 class ClipSpec:
-    """One clip of the set. `speed_m_s` is the cruise speed; `turn_rate_rad_s` > 0 turns left."""
+    """One clip of the set. `speed_m_s` is the cruise speed; `turn_rate_rad_s` > 0 turns left (a constant curve).
+
+    `speed_keys` ((time s, speed m/s), ...): the speed eases (smoothstep) from each key to the next, holding the first
+    before and the last after; empty: `speed_m_s` throughout (or the start-stop profile). `turns` ((start s,
+    angle deg, duration s), ...): sharp turns added to the heading, each a raised-cosine burst of facing rate (> 0
+    left) whose mean rate is angle / duration; the character turns on the spot where the speed is 0."""
 
     name: str
     gait: str               # "walk", "run" or "idle"
@@ -123,25 +128,58 @@ class ClipSpec:
     duration_s: float
     turn_rate_rad_s: float = 0.0
     start_stop: bool = False
+    speed_keys: tuple[tuple[float, float], ...] = ()
+    turns: tuple[tuple[float, float, float], ...] = ()
 
+
+def _mirror(name: str, spec: ClipSpec) -> ClipSpec:
+    """The same clip turning the other way."""
+    return ClipSpec(name, spec.gait, spec.speed_m_s, spec.duration_s, -spec.turn_rate_rad_s, spec.start_stop,
+                    spec.speed_keys, tuple((t0, -a, d) for t0, a, d in spec.turns))
+
+
+# Turns in place (from standing): 90°, 180° and 90° at different rates, standing still in between; the total makes
+# a whole turn. Rates as the real sharp turns of ../shared/data/bvh/turns (about 1.5-2 rad/s mean, 2.5-3 peak).
+_TURN_IN_PLACE = ClipSpec("turn_in_place_left", "walk", 0.0, 9.0, speed_keys=((0.0, 0.0),),
+                          turns=((1.0, 90.0, 1.25), (3.3, 180.0, 2.3), (6.5, 90.0, 1.5)))
+# Sharp walking turns (90-150° within one to two steps), slowing down into each turn as the real clips do (to
+# about 0.7 of the walking speed; almost to a stop for the sharpest), from standing and back to standing.
+_SHARP_SLOW = ClipSpec("walk_sharp_left_0.9", "walk", 0.9, 9.0,
+                       speed_keys=((0.6, 0.0), (1.6, 0.9), (2.6, 0.9), (3.1, 0.7), (3.9, 0.7), (4.4, 0.9), (5.2, 0.9),
+                                   (5.7, 0.55), (6.7, 0.55), (7.2, 0.9), (7.9, 0.9), (8.7, 0.0)),
+                       turns=((2.8, 100.0, 1.25), (5.4, 150.0, 1.85)))
+_SHARP_FAST = ClipSpec("walk_sharp_left_1.3", "walk", 1.3, 9.0,
+                       speed_keys=((0.0, 1.3), (1.5, 1.3), (2.0, 0.95), (2.8, 0.95), (3.3, 1.3), (4.6, 1.3),
+                                   (5.1, 0.75), (6.1, 0.75), (6.6, 1.3), (7.1, 1.3), (7.5, 0.85), (8.4, 0.85),
+                                   (8.9, 1.3)),
+                       turns=((1.7, 90.0, 1.15), (4.7, 135.0, 1.65), (7.3, 120.0, 1.5)))
 
 CLIPS: tuple[ClipSpec, ...] = (
-    ClipSpec("walk_0.6", "walk", 0.6, 9.0),
-    ClipSpec("walk_0.9", "walk", 0.9, 9.0),
-    ClipSpec("walk_1.2", "walk", 1.2, 8.0),
-    ClipSpec("walk_1.5", "walk", 1.5, 8.0),
-    ClipSpec("walk_1.8", "walk", 1.8, 7.0),
-    ClipSpec("jog_2.5", "run", 2.5, 7.0),
+    ClipSpec("walk_0.6", "walk", 0.6, 7.0),
+    ClipSpec("walk_0.9", "walk", 0.9, 7.0),
+    ClipSpec("walk_1.2", "walk", 1.2, 6.0),
+    ClipSpec("walk_1.5", "walk", 1.5, 6.0),
+    ClipSpec("walk_1.8", "walk", 1.8, 6.0),
+    ClipSpec("jog_2.5", "run", 2.5, 6.0),
     ClipSpec("run_3.5", "run", 3.5, 6.0),
-    ClipSpec("walk_curve_left", "walk", 1.2, 10.0, turn_rate_rad_s=0.4),
-    ClipSpec("walk_curve_right", "walk", 1.2, 10.0, turn_rate_rad_s=-0.4),
+    ClipSpec("walk_curve_left", "walk", 1.2, 8.0, turn_rate_rad_s=0.4),
+    ClipSpec("walk_curve_right", "walk", 1.2, 8.0, turn_rate_rad_s=-0.4),
     ClipSpec("walk_start_stop", "walk", 1.3, 11.0, start_stop=True),
-    ClipSpec("idle", "idle", 0.0, 10.0),
+    _TURN_IN_PLACE,
+    _mirror("turn_in_place_right", _TURN_IN_PLACE),
+    _SHARP_SLOW,
+    _mirror("walk_sharp_right_0.9", _SHARP_SLOW),
+    _SHARP_FAST,
+    _mirror("walk_sharp_right_1.3", _SHARP_FAST),
+    ClipSpec("idle", "idle", 0.0, 6.0),
 )
 
 # Start-stop timing (s): stand, speed up, walk, slow down, stand.
 _START_STAND_S, _RAMP_S, _END_STAND_S = 1.5, 2.0, 1.5
 _PAD_S = 2.5                   # simulated before and after the clip so that steps at either end are whole
+TURN_STEP_M_PER_RAD = 0.5      # turning on the spot steps like walking at this many m/s per rad/s of turn
+LEAN_GAIN = 0.9                # lean into turns: this share of the centripetal-balance angle
+LEAN_HEIGHT_M = 0.95           # the feet land outside a turn by this times tan(lean)
 
 
 @dataclass
@@ -411,11 +449,45 @@ def _two_bone_ik(hip: np.ndarray, ankle: np.ndarray, pole: np.ndarray, l1: float
 def _speed_profile(spec: ClipSpec, t: np.ndarray) -> np.ndarray:
     if spec.gait == "idle":
         return np.zeros_like(t)
+    if spec.speed_keys:
+        k = np.asarray(spec.speed_keys, dtype=np.float64)
+        v = np.full_like(t, k[0, 1])
+        for (t0, v0), (t1, v1) in zip(k[:-1], k[1:], strict=True):  # a handful of keys
+            v = np.where(t >= t0, v0 + (v1 - v0) * _smoothstep((t - t0) / max(t1 - t0, 1e-9)), v)
+        return v
     if not spec.start_stop:
         return np.full_like(t, spec.speed_m_s)
     up = _smoothstep((t - _START_STAND_S) / _RAMP_S)
     down = 1.0 - _smoothstep((t - (spec.duration_s - _END_STAND_S - _RAMP_S)) / _RAMP_S)
     return spec.speed_m_s * up * down
+
+
+def _turn_rate_profile(spec: ClipSpec, t: np.ndarray) -> np.ndarray:
+    """The sharp turns' facing rate (rad/s, > 0 left) at times t: per turn a raised cosine
+    (angle / duration)·(1 − cos 2πx), x the fraction of the turn's duration."""
+    rate = np.zeros_like(t)
+    for t0, angle_deg, dur in spec.turns:  # a few turns per clip
+        x = (t - t0) / dur
+        on = (x >= 0.0) & (x <= 1.0)
+        rate += np.where(on, np.radians(angle_deg) / dur * (1.0 - np.cos(2.0 * np.pi * x)), 0.0)
+    return rate
+
+
+def _whole_half_cycles(phase_inc: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """Scale the phase gained over each run of stepping frames that starts and ends standing to whole half-cycles
+    (at least one), so that every stop is in the same double-support configuration as the start before it."""
+    out = phase_inc.copy()
+    d = np.diff(np.concatenate([[0], active.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    inc = np.diff(phase_inc, prepend=phase_inc[0])
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):  # a few stops and starts per clip
+        if a == 0 or b == active.shape[0]:
+            continue        # walks on past the padding: nothing to line up
+        total = inc[a:b + 1].sum()
+        if total > 0:
+            inc[a:b + 1] *= max(0.5, np.round(total / 0.5) * 0.5) / total
+    out = np.cumsum(inc)
+    return out - out[0]
 
 
 def generate_clip(spec: ClipSpec, seed: int = DEFAULT_SEED, fps: float = DEFAULT_FPS, index: int = 0) -> SynthClip:
@@ -436,24 +508,27 @@ def generate_clip(spec: ClipSpec, seed: int = DEFAULT_SEED, fps: float = DEFAULT
     n_out = int(round(spec.duration_s * fps))
     n_pad = int(round(_PAD_S * fps))
     t = (np.arange(n_out + 2 * n_pad) - n_pad) * dt          # padded time axis (s), clip frames at t >= 0
-    v = _speed_profile(spec, np.clip(t, 0.0, spec.duration_s))
+    t_clip = np.clip(t, 0.0, spec.duration_s)
+    v = _speed_profile(spec, t_clip)
+    omega_turn = _turn_rate_profile(spec, t)                 # sharp turns' facing rate (rad/s)
     noise_phase = _slow_noise(rng, t)
     noise_arm = _slow_noise(rng, t)
     noise_body = _slow_noise(rng, t, f_lo=0.1, f_hi=0.3)
     noise_sway = _slow_noise(rng, t, f_lo=0.08, f_hi=0.25)
     v_act = 0.6 if not run else 1.0
-    act = _smoothstep(v / (0.5 * v_act)) if spec.gait != "idle" else np.zeros_like(t)
+    # Turning on the spot steps too: the stepping drive is the speed or, turning, TURN_STEP_M_PER_RAD·|rate|.
+    drive = np.maximum(v, TURN_STEP_M_PER_RAD * np.abs(omega_turn))
+    act = _smoothstep(drive / (0.5 * v_act)) if spec.gait != "idle" else np.zeros_like(t)
 
     # Stride phase: stride frequency = cadence / 2, with slow noise so no two cycles are identical.
     gait_for_cad = "run" if run else "walk"
-    rate = 0.5 * cadence_steps_s(np.maximum(v, 0.3), gait_for_cad) / stride_scale
-    rate = rate * (1.0 + phase_noise * noise_phase) * (v > 1e-3)
+    rate = 0.5 * cadence_steps_s(np.maximum(drive, 0.3), gait_for_cad) / stride_scale
+    stepping = drive > 1e-3
+    rate = rate * (1.0 + phase_noise * noise_phase) * stepping
     phase_inc = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * dt)])
-    if spec.start_stop:
-        # Stop in the same double-support configuration it started from: whole half-cycles in total.
-        total = phase_inc[-1]
-        phase_inc *= max(0.5, np.round(total / 0.5) * 0.5) / total
-    if spec.start_stop or spec.gait == "idle":
+    # Stop in the same double-support configuration it started from: whole half-cycles per walk between stands.
+    phase_inc = _whole_half_cycles(phase_inc, stepping)
+    if not stepping[0] or spec.gait == "idle":
         phase0 = 0.06     # left heel just down, right on its toes: both feet on the ground
     phase = phase0 + phase_inc
     phase_strict = phase + 1e-7 * (t - t[0])              # strictly increasing for inversion
@@ -461,7 +536,11 @@ def generate_clip(spec: ClipSpec, seed: int = DEFAULT_SEED, fps: float = DEFAULT
     # Path: heading and ground position of the root's path at each time.
     arc_m = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
     turn = spec.turn_rate_rad_s / spec.speed_m_s if spec.speed_m_s > 0 else 0.0
-    heading = turn * (arc_m - arc_m[n_pad])                 # heading 0 (facing +z) at the clip's first frame
+    turned = np.concatenate([[0.0], np.cumsum(0.5 * (omega_turn[1:] + omega_turn[:-1]) * dt)])
+    heading = turn * (arc_m - arc_m[n_pad]) + turned - turned[n_pad]   # heading 0 (facing +z) at the first frame
+    # Lean into the turn (centripetal balance, tan = v·ω / g), scaled to the real clips' COM lean (LEAN_GAIN).
+    yaw_rate = np.gradient(heading, dt)
+    lean_in = LEAN_GAIN * np.arctan(v * yaw_rate / 9.81)
     fwd = np.stack([np.sin(heading), np.zeros_like(t), np.cos(heading)], axis=-1)
     left = np.stack([np.cos(heading), np.zeros_like(t), -np.sin(heading)], axis=-1)
     vel = v[:, None] * fwd
@@ -488,7 +567,9 @@ def generate_clip(spec: ClipSpec, seed: int = DEFAULT_SEED, fps: float = DEFAULT
         jit_along = rng.normal(0.0, 0.012, n_steps) * np.interp(t_mid, t, act)
         jit_side = rng.normal(0.0, 0.008, n_steps) * np.interp(t_mid, t, act)
         base = at_time(path, t_mid) + (jit_along[:, None]) * at_time(fwd, t_mid)
-        plant = base + (s * width + jit_side)[:, None] * at_time(left, t_mid)
+        # Into a turn the feet land outside the path (the body leans in over them, as in the real turns).
+        lean_shift = -LEAN_HEIGHT_M * np.tan(np.interp(t_mid, t, lean_in))
+        plant = base + (s * width + jit_side + lean_shift)[:, None] * at_time(left, t_mid)
         plant[:, 1] = ANKLE_HEIGHT_M
         st["plant"] = plant
         st["yaw"] = np.interp(t_mid, t, heading) + s * toe_out
@@ -520,7 +601,9 @@ def generate_clip(spec: ClipSpec, seed: int = DEFAULT_SEED, fps: float = DEFAULT
     pelvis_roll = roll_amp * np.sin(two_pi * (phase + 0.1)) * A
     pelvis_tilt = tilt_mean + np.radians(1.5) * np.cos(2 * two_pi * (phase - 0.1)) * A
     lean = lean * A + lean_extra
+    # Into the turn the pelvis rolls with the lean (the feet were placed outside the path for it).
     root += sway[:, None] * left + surge[:, None] * fwd
+    pelvis_roll = pelvis_roll - lean_in
 
     if spec.gait == "idle":
         # Weight shifts from foot to foot, a little pelvis rotation, breathing in the spine.
@@ -591,7 +674,7 @@ def generate_clip(spec: ClipSpec, seed: int = DEFAULT_SEED, fps: float = DEFAULT
     thorax_amp = np.radians(10.0 if run else 4.0) * (0.8 + 0.4 * arm_scale)
     thorax_yaw = thorax_amp * np.cos(two_pi * phase) * A
     rel_yaw = thorax_yaw - pelvis_yaw
-    rel_roll = -0.85 * pelvis_roll + np.radians(0.6) * noise_body * (spec.gait == "idle")
+    rel_roll = -0.85 * (pelvis_roll + lean_in) + np.radians(0.6) * noise_body * (spec.gait == "idle")
     # The lumbar spine takes up the pelvis's twice-per-stride tilt, the thorax rocking the other way, so that the upper
     # trunk is not carried fore and aft by it.
     rel_pitch = lean - pelvis_tilt - (pelvis_tilt - tilt_mean)

@@ -92,8 +92,17 @@ def test_set_content_matches_the_issue(clips, group):
     specs = {c.name: c for c in synth.CLIPS}
     assert len(specs) >= 10
     walk_speeds = sorted(s.speed_m_s for s in specs.values() if s.gait == "walk" and not s.turn_rate_rad_s
-                         and not s.start_stop)
+                         and not s.start_stop and not s.turns and not s.speed_keys)
     assert walk_speeds == [0.6, 0.9, 1.2, 1.5, 1.8]
+    # Issue 25: turns in place (90° and 180°, both ways) and sharp walking turns (90-150°) at two speeds, both ways.
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        in_place = specs[f"turn_in_place_{side}"]
+        assert {abs(a) for _, a, _ in in_place.turns} == {90.0, 180.0}
+        assert all(np.sign(a) == sign for _, a, _ in in_place.turns) and max(v for _, v in in_place.speed_keys) == 0
+        for v in ("0.9", "1.3"):
+            sharp = specs[f"walk_sharp_{side}_{v}"]
+            angles = [a * sign for _, a, _ in sharp.turns]
+            assert min(angles) >= 90.0 and max(angles) >= 135.0 and max(angles) <= 150.0
     assert specs["jog_2.5"].speed_m_s == 2.5 and specs["run_3.5"].speed_m_s == 3.5
     assert specs["walk_curve_left"].turn_rate_rad_s > 0 > specs["walk_curve_right"].turn_rate_rad_s
     assert specs["walk_start_stop"].start_stop and specs["idle"].gait == "idle"
