@@ -65,11 +65,17 @@ from mgcore.synthesis.walk import Walker, WalkFrames, blend_weights, root_headin
 MODES = ("random", "path", "goal", "steer")
 PATH_COSTS = ("nearest", "arc", "time")
 _MODE_CODE = {"path": 0, "goal": 1, "steer": 2}
-_HORIZON_S = {"path": 3.0, "goal": 6.0, "steer": 1.5}
+_HORIZON_S = {"path": 3.0, "goal": 4.0, "steer": 1.5}
 DEFAULT_SPEED_M_S = 1.2
 DEFAULT_REACH_RADIUS_M = 0.5
 DEFAULT_MIN_TRANSITION_S = 0.5  # controlled modes: see "Minimum time between transitions"
 GOAL_TURN_WEIGHT = 0.35  # goal mode, outside 2 reach radii: the share of the turn-then-straight detour in the cost
+GOAL_BEAM = 96  # goal mode's beam (4 s horizon): bench/control.py, issue 25
+GOAL_HOLD_NEAR_M, GOAL_HOLD_HORIZON_S, GOAL_HOLD_BEAM = 1.5, 6.0, 64  # within this of the goal: hold it
+PATH_BEAM = 48  # path mode's beam (3 s horizon), and its plan is played for PATH_COMMIT_S before replanning
+PATH_COMMIT_S = 0.2
+GOAL_TABLE_AT = 7  # goal mode's parameters: where the time-to-point table (_time_table) starts
+GOAL_TABLE = (12.0, 121, 61)  # its reach (m), distance and bearing samples (0.1 m, 3°)
 
 
 def _rot(h: np.ndarray, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -124,6 +130,7 @@ class EdgeTables:
     facing: float
     fps: float
     turn_radius_m: float
+    ability: TurningAbility | None = None
 
     @classmethod
     def from_graph(cls, graph, facing: float | None = None) -> EdgeTables:
@@ -185,14 +192,78 @@ class EdgeTables:
         sx, sz = _rot(-h0[e_all], px - rx0[e_all], pz - rz0[e_all])
         ptr, order = graph.out_edges()
         nf = np.asarray(graph.node_frame, np.int64)
+        ability = turning_ability(grp)
         return cls(graph=graph, ptr=np.asarray(ptr, np.int64), order=np.asarray(order, np.int64), dst=dst,
                    kind=kind, frames=frames, dx=dx, dz=dz, dh=dh, samp_ptr=samp_ptr, samp_x=sx, samp_z=sz,
                    seg_out=np.asarray(graph.segment_out_edge(), np.int64), node_x=root[nf, 0], node_z=root[nf, 2],
                    node_h=heading[nf], facing=facing_offset(grp) if facing is None else float(facing),
-                   fps=float(grp.fps), turn_radius_m=turning_radius_m(grp))
+                   fps=float(grp.fps), turn_radius_m=ability.corner_radius_m, ability=ability)
 
 
 # ---- polyline helpers -----------------------------------------------------------------------------------------
+
+ABILITY_SPEED_EDGES_M_S = (0.0, 0.25, 0.6, 0.9, 1.2, 1.6, 2.2, np.inf)
+ABILITY_WINDOW_S = 1.0      # a whole stride: the pelvis's yaw with each step cancels out
+ABILITY_PERCENTILE = 95.0
+STOP_START_S = 1.0          # what stopping and starting again add to a turn on the spot (s)
+
+
+@dataclass(frozen=True)
+class TurningAbility:
+    """How fast the clips can turn at each speed (mgcore.synthesis.control.turning_ability): per speed bin with
+    frames, its median speed `speed_m_s [K]` and the `ABILITY_PERCENTILE` of |facing rate| `rate_rad_s [K]` over
+    ABILITY_WINDOW_S windows; the first bin (below 0.25 m/s) is turning on the spot (`in_place_rad_s`, 0 when the
+    clips never turn standing). `corner_radius_m`: the tightest walking turn (speed / rate over the bins from
+    0.5 m/s), 5 m when no clip turns; clamped to [0.2, 5]."""
+
+    speed_m_s: np.ndarray
+    rate_rad_s: np.ndarray
+    in_place_rad_s: float
+    corner_radius_m: float
+
+    def packed(self, max_speed_m_s: float = np.inf) -> np.ndarray:
+        """[in_place_rad_s, STOP_START_S, K, v_1, ω_1, ..., v_K, ω_K] for the numba cost: the walking bins up to
+        `max_speed_m_s` (a turn faster than the pace is never the quicker way)."""
+        walk = (self.speed_m_s >= ABILITY_SPEED_EDGES_M_S[1]) & (self.rate_rad_s > 0.05) & \
+            (self.speed_m_s <= max_speed_m_s)
+        pairs = np.stack([self.speed_m_s[walk], self.rate_rad_s[walk]], axis=1).reshape(-1)
+        return np.concatenate([[self.in_place_rad_s, STOP_START_S, float(walk.sum())], pairs])
+
+
+def turning_ability(group, min_frames: int = 10) -> TurningAbility:
+    """The clips' turning ability per speed (see TurningAbility): facing rate and root speed over windows of
+    ABILITY_WINDOW_S within each clip, binned by speed (ABILITY_SPEED_EDGES_M_S)."""
+    root = np.asarray(group.root_pos_m, dtype=np.float64)
+    heading = root_heading(np.asarray(group.local_quat)[:, 0])
+    fps = float(group.fps)
+    w = max(1, int(round(0.5 * ABILITY_WINDOW_S * fps)))
+    rates, speeds = [], []
+    for s, e in np.asarray(group.clip_ranges).tolist():  # per clip: no differences across clips
+        if e - s <= 2 * w:
+            continue
+        h = np.unwrap(heading[s:e])
+        rates.append(np.abs(h[2 * w:] - h[:-2 * w]) / (2 * w / fps))
+        speeds.append(np.linalg.norm(root[s + 2 * w:e, [0, 2]] - root[s:e - 2 * w, [0, 2]], axis=1) / (2 * w / fps))
+    rate = np.concatenate(rates) if rates else np.zeros(0)
+    speed = np.concatenate(speeds) if speeds else np.zeros(0)
+    edges = np.asarray(ABILITY_SPEED_EDGES_M_S)
+    bin_v, bin_r = [], []
+    in_place = 0.0
+    for k in range(edges.shape[0] - 1):  # a few speed bins
+        m = (speed >= edges[k]) & (speed < edges[k + 1])
+        if m.sum() < min_frames:
+            continue
+        r = float(np.percentile(rate[m], ABILITY_PERCENTILE))
+        if k == 0:
+            in_place = r if r > 0.5 else 0.0  # standing clips sway a little; turning on the spot is faster
+            continue
+        bin_v.append(float(np.median(speed[m])))
+        bin_r.append(r)
+    v_arr, r_arr = np.asarray(bin_v), np.asarray(bin_r)
+    ok = (v_arr >= 0.5) & (r_arr > 0.05)
+    corner = float(np.clip((v_arr[ok] / r_arr[ok]).min(), 0.2, 5.0)) if ok.any() else 5.0
+    return TurningAbility(speed_m_s=v_arr, rate_rad_s=r_arr, in_place_rad_s=in_place, corner_radius_m=corner)
+
 
 def turning_radius_m(group, min_speed_m_s: float = 0.5, percentile: float = 25.0) -> float:
     """The tightest turn the clips make, as a radius (m): the `percentile` of speed / |yaw rate| over the frames
@@ -292,6 +363,43 @@ def round_corners(path_xz: np.ndarray, radius_m: float, step_m: float = 0.25) ->
     return q[keep]
 
 
+PATH_ACCEL_M_S2 = 1.0  # the reference pace slows down into corners and speeds up out of them at most this fast
+PATH_TCUM_AT = 7  # path mode's parameters: where the reference time at each path point starts
+
+
+def pace_profile(path_xz: np.ndarray, cum: np.ndarray, ability: TurningAbility, pace_m_s: float) -> np.ndarray:
+    """`[P]` the time (s) at which a walker keeping to the pace where the path is straight, and slowing to the
+    fastest speed at which the graph can turn as tightly as the path (TurningAbility: speed × curvature ≤ that
+    speed's rate) where it bends, passes each point (with PATH_ACCEL_M_S2 to slow down and speed up)."""
+    p = np.asarray(path_xz, np.float64)
+    n = p.shape[0]
+    v = np.full(n, float(pace_m_s))
+    if n >= 3:
+        seg = np.diff(p, axis=0)
+        ln = np.maximum(np.linalg.norm(seg, axis=1), 1e-9)
+        u = seg / ln[:, None]
+        turn = np.arccos(np.clip((u[:-1] * u[1:]).sum(axis=1), -1.0, 1.0))
+        kappa = turn / (0.5 * (ln[:-1] + ln[1:]))  # [P-2] at the inner points
+        sp, rt = ability.speed_m_s, ability.rate_rad_s
+        ok_bins = (sp <= pace_m_s) & (rt > 0.0)
+        sp, rt = sp[ok_bins], rt[ok_bins]
+        # where no speed turns that tightly: the speed that turns tightest
+        v_tight = float(sp[np.argmin(sp / rt)]) if sp.shape[0] else float(pace_m_s)
+        # per point: the fastest bin that turns this tightly (a handful of bins; vectorised over points), with 10 %
+        # to spare (the corners are rounded to the tightest radius itself)
+        fits = sp[None, :] * kappa[:, None] <= 1.1 * rt[None, :]
+        best = np.where(fits, sp[None, :], 0.0).max(axis=1) if sp.shape[0] else np.full(n - 2, pace_m_s)
+        v[1:-1] = np.minimum(v[1:-1], np.where(best > 0.0, best, v_tight))
+        v[1:-1] = np.where(kappa > 1e-3, v[1:-1], pace_m_s)
+        a2 = 2.0 * PATH_ACCEL_M_S2 * ln
+        for i in range(n - 2, -1, -1):  # slow down in time for a corner (a pass over the points)
+            v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + a2[i]))
+        for i in range(1, n):  # and speed up out of it
+            v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + a2[i - 1]))
+    ds = np.diff(cum)
+    return np.concatenate([[0.0], np.cumsum(ds / np.maximum(0.5 * (v[1:] + v[:-1]), 0.05))])
+
+
 def polyline_arclength(path_xz: np.ndarray) -> np.ndarray:
     """`[P]` cumulative arc length (m) along a polyline `[P, 2]`."""
     seg = np.linalg.norm(np.diff(path_xz, axis=0), axis=1)
@@ -388,26 +496,24 @@ def _frame_cost(mode, wx, wz, arc, step, sig, tq, prm, poly_x, poly_z, poly_cum,
     frame, time tq (s), and the progress `sig` (m along the path) it reaches: (cost, new sig)."""
     v = prm[0]
     if mode == 0:  # path: the error + the lag behind the pace
-        s0, total, w_pace, arc_cost = prm[1], prm[2], prm[3], prm[4]
+        s0, w_pace, arc_cost = prm[1], prm[3], prm[4]
         if arc_cost == 1.0:  # Kovar: the target point at equal arc length
             sig = s0 + arc
             tx, tz = _poly_at(sig, poly_x, poly_z, poly_cum)
             e = (wx - tx) ** 2 + (wz - tz) ** 2
-        elif arc_cost == 2.0:  # a target point moving along the path at the pace
-            tx, tz = _poly_at(min(total, s0 + v * tq), poly_x, poly_z, poly_cum)
+        # where the pace would be by now: at the pace on straights, slower through the corners (pace_profile)
+        s_ref = np.interp(prm[6] + tq, prm[PATH_TCUM_AT:], poly_cum)
+        if arc_cost == 2.0:  # a target point moving along the path at that pace
+            tx, tz = _poly_at(s_ref, poly_x, poly_z, poly_cum)
             return (wx - tx) ** 2 + (wz - tz) ** 2, sig
         else:  # the nearest point of the path, progress tracked forward
             sig, e = _project_window(wx, wz, sig, poly_x, poly_z, poly_cum)
-        lag = min(total, s0 + v * tq) - sig
+        lag = s_ref - sig
         if lag > 0.0:
             e += w_pace * lag * lag
         return e, sig
-    if mode == 1:  # goal: the distance to it (summed: the time-integrated distance), plus, outside the hold
-        # radius, a share of the detour the turn there takes (a goal inside the turning circle is not near)
-        d = math.sqrt((wx - prm[1]) ** 2 + (wz - prm[2]) ** 2)
-        if d > prm[5] and prm[3] > 0.0:
-            return d + prm[3] * (_dubins_to_point(wx, wz, facing_h, prm[1], prm[2], prm[6]) - d), sig
-        return d, sig
+    if mode == 1:  # goal: the distance to it (summed: the time-integrated distance); the detour is per edge
+        return math.sqrt((wx - prm[1]) ** 2 + (wz - prm[2]) ** 2), sig
     # steer: face along d and move at the speed asked for
     ux, uz, w_head = prm[3], prm[4], prm[5]
     e = ((step * prm[7] - v) / max(v, 0.3)) ** 2
@@ -442,6 +548,94 @@ def _dubins_to_point(x, z, facing_h, gx, gz, r):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True)
+def _dubins_parts(x, z, facing_h, gx, gz, r):  # pragma: no cover - numba
+    """(turn angle, straight length) of the shortest turn-then-straight way (_dubins_to_point) to (gx, gz); a goal
+    inside both turning circles: half a turn and the distance."""
+    fx, fz = math.sin(facing_h), math.cos(facing_h)
+    best, best_phi, best_st = np.inf, math.pi, math.sqrt((gx - x) ** 2 + (gz - z) ** 2)
+    for side in (-1.0, 1.0):
+        nx, nz = side * fz, -side * fx
+        cx, cz = x + r * nx, z + r * nz
+        qx, qz = gx - cx, gz - cz
+        dd = math.sqrt(qx * qx + qz * qz)
+        if dd < r:
+            continue
+        ax, az = -r * nx, -r * nz
+        sense = 1.0 if ax * fz - az * fx > 0.0 else -1.0
+        ang_t = math.atan2(qz, qx) - sense * math.acos(r / dd)
+        phi = (ang_t - math.atan2(az, ax)) * sense
+        phi = phi - 2.0 * math.pi * math.floor(phi / (2.0 * math.pi))
+        st = math.sqrt(dd * dd - r * r)
+        if r * phi + st < best:
+            best, best_phi, best_st = r * phi + st, phi, st
+    return best_phi, best_st
+
+
+@nb.njit(cache=True)
+def _time_to_point(x, z, facing_h, gx, gz, v, ab, off):  # pragma: no cover - numba
+    """The least time (s) to reach (gx, gz) from (x, z) facing `facing_h` at the pace v, by the graph's turning
+    ability packed in ab[off:] (TurningAbility.packed): turn on the spot (stop, turn, start: STOP_START_S + angle /
+    in-place rate) then walk straight, or turn walking at one of the ability's speeds (angle / its rate, on its
+    radius) then walk straight; the fastest of these."""
+    v = max(v, 0.1)
+    d = math.sqrt((gx - x) ** 2 + (gz - z) ** 2)
+    if d < 1e-9:
+        return 0.0
+    best = np.inf
+    if ab[off] > 0.0:
+        c = (math.sin(facing_h) * (gx - x) + math.cos(facing_h) * (gz - z)) / d
+        best = ab[off + 1] + math.acos(min(1.0, max(-1.0, c))) / ab[off] + d / v
+    n = int(ab[off + 2])
+    for k in range(n):
+        vk, wk = ab[off + 3 + 2 * k], ab[off + 4 + 2 * k]
+        phi, st = _dubins_parts(x, z, facing_h, gx, gz, vk / wk)
+        t = phi / wk + st / v
+        if t < best:
+            best = t
+    if best == np.inf:  # no ability known: straight on
+        best = d / v
+    return best
+
+
+@nb.njit(cache=True)
+def _time_table(v, ab, d_max, nd, na):  # pragma: no cover - numba
+    """`[nd·na]` _time_to_point from the origin facing +z to goals at distance d_max·i/(nd − 1) and bearing
+    π·j/(na − 1) (either side: the ability is the same both ways), row-major in (i, j)."""
+    out = np.empty(nd * na)
+    for i in range(nd):
+        d = d_max * i / (nd - 1)
+        for j in range(na):
+            a = math.pi * j / (na - 1)
+            out[i * na + j] = _time_to_point(0.0, 0.0, 0.0, d * math.sin(a), d * math.cos(a), v, ab, 0)
+    return out
+
+
+@nb.njit(cache=True)
+def _time_lookup(x, z, facing_h, gx, gz, v, prm, off):  # pragma: no cover - numba
+    """_time_to_point from the table (_time_table) packed in prm[off:] as [d_max, nd, na, table...]: bilinear in
+    distance and |bearing|; beyond d_max, the rest at the pace."""
+    d_max, nd, na = prm[off], int(prm[off + 1]), int(prm[off + 2])
+    rx, rz = gx - x, gz - z
+    d = math.sqrt(rx * rx + rz * rz)
+    fx, fz = math.sin(facing_h), math.cos(facing_h)
+    a = abs(math.atan2(fx * rz - fz * rx, fx * rx + fz * rz))
+    extra = 0.0
+    if d > d_max:
+        extra = (d - d_max) / max(v, 0.1)
+        d = d_max
+    fi = d / d_max * (nd - 1)
+    i = min(int(fi), nd - 2)
+    ti = fi - i
+    fj = a / math.pi * (na - 1)
+    j = min(int(fj), na - 2)
+    tj = fj - j
+    b = off + 3 + i * na + j
+    t0 = prm[b] + tj * (prm[b + 1] - prm[b])
+    t1 = prm[b + na] + tj * (prm[b + na + 1] - prm[b + na])
+    return t0 + ti * (t1 - t0) + extra
+
+
+@nb.njit(cache=True)
 def _turn_owed(facing_h, ux, uz, w_head, omega, fps):  # pragma: no cover - numba
     """A cost-to-go for the heading: the frames the turn from `facing_h` to the unit direction (ux, uz) takes at
     `omega` rad/s, each at half the heading cost of the gap (a walk that stands facing away pays for the U-turn it
@@ -460,8 +654,8 @@ def _terminal_cost(mode, x, z, facing_h, sig, prm, poly_x, poly_z, poly_cum, fps
     away from the path's next stretch pays for the turn it still owes)."""
     if mode == 2:  # steer: the turn still owed towards the desired direction, at the graph's fastest turn rate
         return _turn_owed(facing_h, prm[3], prm[4], prm[5], prm[6], fps)
-    if mode == 1:  # goal: the distance summed over the frames still needed to get there (Dubins, at the pace)
-        ln = _dubins_to_point(x, z, facing_h, prm[1], prm[2], prm[6])
+    if mode == 1:  # goal: the distance summed over the time still needed to get there (turning ability, pace)
+        ln = max(prm[0], 0.1) * _time_lookup(x, z, facing_h, prm[1], prm[2], prm[0], prm, GOAL_TABLE_AT)
         return ln * ln / (2.0 * max(prm[0], 0.1)) * fps
     if prm[5] <= 0.0:
         return 0.0
@@ -551,8 +745,6 @@ def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, sa
                     lx, lz = wx, wz
                     if t < horizon:
                         fh = st_h[s] + facing
-                        if mode == 1:  # goal: the heading along the edge (its Dubins cost-to-go needs it)
-                            fh += dh[e] * (k - samp_ptr[e]) / frames[e]
                         fc, sig = _frame_cost(mode, wx, wz, arc, step, sig, t / fps, prm, poly_x, poly_z,
                                               poly_cum, fh)
                         cost += fc
@@ -560,6 +752,17 @@ def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, sa
                 evaluated += 1
                 if cost >= best_cost:
                     continue
+                nx_ = st_x[s] + c * dx[e] + sn * dz[e]
+                nz_ = st_z[s] - sn * dx[e] + c * dz[e]
+                if mode == 1 and prm[3] > 0.0:  # goal, outside the hold radius: a share of the detour the turn
+                    # there takes (the edge's end pose), for each of the edge's frames within the horizon
+                    dg = math.sqrt((nx_ - prm[1]) ** 2 + (nz_ - prm[2]) ** 2)
+                    if dg > prm[5]:
+                        lg = prm[0] * _time_lookup(nx_, nz_, st_h[s] + dh[e] + facing, prm[1], prm[2], prm[0],
+                                                   prm, GOAL_TABLE_AT)
+                        cost += prm[3] * max(lg - dg, 0.0) * (min(t, horizon) - t0)
+                        if cost >= best_cost:
+                            continue
                 nd = dst[e]
                 if t < horizon and pend_t[nd] == t:  # a walk to this node of this length is queued: keep the cheaper
                     ch = pend_s[nd]
@@ -573,8 +776,8 @@ def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, sa
                     n_st += 1
                     queued = False
                 st_node[ch] = nd
-                st_x[ch] = st_x[s] + c * dx[e] + sn * dz[e]
-                st_z[ch] = st_z[s] - sn * dx[e] + c * dz[e]
+                st_x[ch] = nx_
+                st_z[ch] = nz_
                 st_h[ch] = st_h[s] + dh[e]
                 st_arc[ch], st_sig[ch], st_lx[ch], st_lz[ch], st_cost[ch] = arc, sig, lx, lz, cost
                 st_since[ch] = 0 if kind[e] == 1 else st_since[s] + frames[e]
@@ -618,7 +821,9 @@ def _warm_up(tab: EdgeTables) -> None:
         return
     out = np.empty(3, np.int64)
     one = np.zeros(2)
-    for mode, prm in ((0, np.array([1.0, 0.0, 1.0, 1.0, 0.0, 0.0])), (1, np.array([1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 1.0])),
+    ab = np.array([1.0, 1.0, 1.0, 1.0, 1.0])  # a one-bin ability, and a 2 × 2 time table from it
+    goal = np.concatenate([[1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 1.0, 1.0, 2.0, 2.0], _time_table(1.0, ab, 1.0, 2, 2)])
+    for mode, prm in ((0, np.array([1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0])), (1, goal),
                       (2, np.array([1.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, tab.fps]))):
         _beam_search(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh, tab.samp_ptr,
                      tab.samp_x, tab.samp_z, tab.seg_out, 0, 0.0, 0.0, 0.0, 0, 0, 2, tab.fps, 1, 0.0, mode, prm,
@@ -693,7 +898,10 @@ class Controller:
         self._root = None
         self._decisions = 0
         self._plans = 0
-        self._ms: list[float] = []
+        self._ms: list[float] = []  # wall-clock ms per decision
+        self._cpu_ms: list[float] = []  # this thread's CPU ms per decision (robust to a busy machine)
+        self._table_key = None
+        self._table = np.zeros(0)
         if mode == "path":
             self.set_path(_need(target, "path_xz", mode))
         elif mode == "goal":
@@ -716,6 +924,7 @@ class Controller:
         r = self.turn_radius_m if self.turn_radius_m is not None else self.tables().turn_radius_m
         self._path = round_corners(p, r)
         self.mode, self._cum = "path", polyline_arclength(self._path)
+        self._tcum = pace_profile(self._path, self._cum, self._ability(self.tables()), self.speed_m_s)
         self._s_track = 0.0
         self.reached = False
         self._new_target()
@@ -789,8 +998,10 @@ class Controller:
 
     def stats(self) -> dict:
         ms = np.asarray(self._ms) if self._ms else np.zeros(1)
+        cpu = np.asarray(self._cpu_ms) if self._cpu_ms else np.zeros(1)
         return {"decisions": self._decisions, "plans": self._plans, "planning_ms_mean": float(ms.mean()),
-                "planning_ms_max": float(ms.max())}
+                "planning_ms_max": float(ms.max()), "planning_cpu_ms_mean": float(cpu.mean()),
+                "planning_cpu_ms_p99": float(np.percentile(cpu, 99))}
 
     def tables(self, graph=None) -> EdgeTables:
         g = self._graph if graph is None else graph
@@ -805,6 +1016,12 @@ class Controller:
     # ---- the walker's call -----------------------------------------------------------------------------------
     def choose_edge(self, decision, allowed: np.ndarray) -> int:
         """The edge to take at `decision.node` (one of `allowed`), or −1 for the walker's random choice."""
+        c0 = time.thread_time()
+        e = self._choose_edge(decision, allowed)
+        self._cpu_ms.append((time.thread_time() - c0) * 1e3)
+        return e
+
+    def _choose_edge(self, decision, allowed: np.ndarray) -> int:
         t0 = time.perf_counter()
         self._decisions += 1
         if decision.graph is not self._graph:
@@ -880,23 +1097,47 @@ class Controller:
         e = int(self._plan[self._plan_pos])
         return e if np.any(allowed == e) else -1
 
+    def _ability(self, tab: EdgeTables) -> TurningAbility:
+        """The graph's turning ability; with `turn_radius_m` given, one walking turn of that radius at the pace."""
+        if self.turn_radius_m is None and tab.ability is not None:
+            return tab.ability
+        r = self.turn_radius_m if self.turn_radius_m is not None else tab.turn_radius_m
+        v = max(self.speed_m_s, 0.5)
+        return TurningAbility(np.array([v]), np.array([v / max(r, 0.1)]), 0.0, float(r))
+
+    def _time_table(self, tab: EdgeTables) -> np.ndarray:
+        """[d_max, nd, na, table...]: the least time to any point within GOAL_TABLE's reach at this pace by the
+        graph's turning ability (_time_table), computed once per graph and pace."""
+        key = (id(tab), self.speed_m_s, self.turn_radius_m)
+        if self._table_key != key:
+            d_max, nd, na = GOAL_TABLE
+            ab = self._ability(tab).packed(max_speed_m_s=1.15 * max(self.speed_m_s, 0.5))
+            self._table = np.concatenate([[d_max, nd, na], _time_table(self.speed_m_s, ab, d_max, nd, na)])
+            self._table_key = key
+        return self._table
+
     def _replan(self, tab: EdgeTables, d) -> None:
         fps = tab.fps
         mode = _MODE_CODE[self.mode]
         horizon_s = self._horizon_s if self._horizon_s is not None else _HORIZON_S[self.mode]
-        beam = self.beam if self.beam is not None else (64 if self.mode == "goal" else 32)
-        commit_s = self._commit_s if self._commit_s is not None else (0.3 if self.mode == "path" else 0.0)
+        beam = self.beam if self.beam is not None else {"goal": GOAL_BEAM, "path": PATH_BEAM}.get(self.mode, 32)
+        if self.mode == "goal" and self._horizon_s is None and self.beam is None and \
+                math.hypot(d.x_m - self._goal[0], d.z_m - self._goal[1]) <= GOAL_HOLD_NEAR_M:
+            # near the goal: a longer look (6 s, beam 64) finds the loops and stands that stay there
+            horizon_s, beam = GOAL_HOLD_HORIZON_S, GOAL_HOLD_BEAM
+        commit_s = self._commit_s if self._commit_s is not None else (PATH_COMMIT_S if self.mode == "path" else 0.0)
         horizon = max(1, int(round(horizon_s * fps)))
         v = self.speed_m_s
         omega = max(v, 0.5) / max(tab.turn_radius_m, 0.1)  # the fastest sustained turn, rad/s
         poly_x = poly_z = poly_cum = np.zeros(1)
         if self.mode == "path":
-            prm = np.array([v, self._s_track, float(self._cum[-1]), self.pace_weight,
-                            float(PATH_COSTS.index(self.path_cost)), self.lookahead_s])
+            t0 = float(np.interp(self._s_track, self._cum, self._tcum))
+            prm = np.concatenate([[v, self._s_track, float(self._cum[-1]), self.pace_weight,
+                                   float(PATH_COSTS.index(self.path_cost)), self.lookahead_s, t0], self._tcum])
             poly_x, poly_z, poly_cum = self._path[:, 0].copy(), self._path[:, 1].copy(), self._cum
         elif self.mode == "goal":  # the time-integrated distance to the goal (module docstring)
-            prm = np.array([v, self._goal[0], self._goal[1], GOAL_TURN_WEIGHT, self.reach_radius_m,
-                            2.0 * self.reach_radius_m, tab.turn_radius_m])
+            prm = np.concatenate([[v, self._goal[0], self._goal[1], GOAL_TURN_WEIGHT, self.reach_radius_m,
+                                   2.0 * self.reach_radius_m, tab.turn_radius_m], self._time_table(tab)])
         else:
             prm = np.array([v, d.x_m, d.z_m, self._dir[0], self._dir[1], self.heading_weight, omega, fps])
         out = np.empty(horizon + 1, np.int64)
@@ -1014,6 +1255,46 @@ def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: 
     frames = WalkFrames(frames.root_pos_m[:end], frames.local_quat[:end], frames.world_pos_m[:end],
                         frames.blending[:end], frames.clip[:end], frames.frame[:end])
     return frames, walker, ctl, end
+
+
+def standing_or_walking_start(tab: EdgeTables, x: float = 0.0, z: float = 0.0, facing_h: float = 0.0,
+                              speed_m_s: float = DEFAULT_SPEED_M_S) -> tuple[int, float, float, float]:
+    """A start walking forward at `speed_m_s` (0: the node that best stands still) at (x, z) facing `facing_h`:
+    (node, x, z, root heading), as `start_pose`."""
+    d = np.array([math.sin(facing_h), math.cos(facing_h)])
+    node, _, _, h = start_pose(tab, np.array([[x, z], [x + d[0], z + d[1]]]), speed_m_s)
+    return node, float(x), float(z), h
+
+
+def follow_goal(graph, goal_xz, *, start: tuple[int, float, float, float] | None = None, seed: int = 0,
+                min_transition_s: float = 0.5, max_seconds: float | None = None, chunk: int = 4,
+                **controller_params):
+    """Walk `graph` to the floor point `goal_xz` from `start` (node, x, z, root heading; default: walking forward
+    at the pace from the origin facing +z). Stops when the root first comes within the reach radius, or after
+    `max_seconds` (default: the straight-line time at the pace + 10 s). Returns (frames, walker, controller, the
+    frame at which the goal was reached or None)."""
+    ctl = make_controller("goal", graph, goal_xz=goal_xz, min_transition_s=min_transition_s, **controller_params)
+    tab = ctl.tables()
+    node, x, z, h = start if start is not None else standing_or_walking_start(tab, speed_m_s=ctl.speed_m_s)
+    walker = Walker(graph, seed=seed, min_transition_s=min_transition_s)
+    walker.place(x, z, h, node=node)
+    walker.set_controller(ctl)
+    g = np.asarray(goal_xz, np.float64).reshape(2)
+    if max_seconds is None:
+        max_seconds = float(np.hypot(g[0] - x, g[1] - z)) / max(ctl.speed_m_s, 0.1) + 10.0
+    n_max = max(1, int(math.ceil(max_seconds * float(graph.group.fps))))
+    parts, n, reached = [], 0, None
+    while n < n_max and reached is None:
+        fr = walker.take(min(chunk, n_max - n))
+        parts.append(fr)
+        d = np.linalg.norm(fr.root_pos_m[:, [0, 2]] - g, axis=1)
+        hit = np.flatnonzero(d <= ctl.reach_radius_m)
+        if hit.shape[0]:
+            reached = n + int(hit[0])
+        n += len(fr)
+    frames = WalkFrames(*(np.concatenate(c) for c in zip(*[(p.root_pos_m, p.local_quat, p.world_pos_m, p.blending,
+                                                            p.clip, p.frame) for p in parts], strict=True)))
+    return frames, walker, ctl, reached
 
 
 def path_metrics(frames, path_xz: np.ndarray, reach_m: float) -> dict:

@@ -181,7 +181,9 @@ def test_beam_search_with_a_wide_beam_is_exhaustive_on_a_tiny_graph():
     assert graph.n_transitions >= 2
     tab = control.EdgeTables.from_graph(graph)
     path = np.array([[0.0, 0.0], [1.0, 0.5], [2.0, -0.5]])
-    prm = np.array([1.5, 0.0, float(control.polyline_arclength(path)[-1]), 2.0, 0.0, 0.0])
+    cum = control.polyline_arclength(path)
+    # path mode's parameters; the reference time along the path (pace_profile) at a constant 1.5 m/s
+    prm = np.concatenate([[1.5, 0.0, float(cum[-1]), 2.0, 0.0, 0.0, 0.0], cum / 1.5])
     horizon = 24
     for node in range(min(graph.n_nodes, 4)):
         ref = _brute_force_cost(tab, node, 0.1, -0.1, 0.3, 5, 3, horizon, prm, path)
