@@ -144,33 +144,43 @@ _TURN_IN_PLACE = ClipSpec("turn_in_place_left", "walk", 0.0, 9.0, speed_keys=((0
                           turns=((1.0, 90.0, 1.25), (3.3, 180.0, 2.3), (6.5, 90.0, 1.5)))
 # Sharp walking turns (90-150° within one to two steps), slowing down into each turn as the real clips do (to
 # about 0.7 of the walking speed; almost to a stop for the sharpest), from standing and back to standing.
-_SHARP_SLOW = ClipSpec("walk_sharp_left_0.9", "walk", 0.9, 9.0,
-                       speed_keys=((0.6, 0.0), (1.6, 0.9), (2.6, 0.9), (3.1, 0.7), (3.9, 0.7), (4.4, 0.9), (5.2, 0.9),
-                                   (5.7, 0.55), (6.7, 0.55), (7.2, 0.9), (7.9, 0.9), (8.7, 0.0)),
-                       turns=((2.8, 100.0, 1.25), (5.4, 150.0, 1.85)))
-_SHARP_FAST = ClipSpec("walk_sharp_left_1.3", "walk", 1.3, 9.0,
-                       speed_keys=((0.0, 1.3), (1.5, 1.3), (2.0, 0.95), (2.8, 0.95), (3.3, 1.3), (4.6, 1.3),
-                                   (5.1, 0.75), (6.1, 0.75), (6.6, 1.3), (7.1, 1.3), (7.5, 0.85), (8.4, 0.85),
-                                   (8.9, 1.3)),
-                       turns=((1.7, 90.0, 1.15), (4.7, 135.0, 1.65), (7.3, 120.0, 1.5)))
+_SHARP_SLOW = ClipSpec("walk_sharp_left_0.9", "walk", 0.9, 11.0,
+                       speed_keys=((0.5, 0.0), (1.4, 0.9), (1.9, 0.9), (2.3, 0.7), (3.2, 0.7), (3.6, 0.9), (4.1, 0.9),
+                                   (4.5, 0.55), (5.9, 0.55), (6.3, 0.9), (6.7, 0.9), (7.1, 0.65), (8.3, 0.65),
+                                   (8.7, 0.9), (9.3, 0.9), (10.3, 0.0)),
+                       turns=((2.1, 100.0, 1.25), (4.4, 150.0, 1.85), (6.9, 120.0, 1.5), (9.0, 90.0, 1.15)))
+_SHARP_FAST = ClipSpec("walk_sharp_left_1.3", "walk", 1.3, 10.0,
+                       speed_keys=((0.0, 1.3), (0.9, 1.3), (1.3, 0.95), (2.1, 0.95), (2.6, 1.3), (3.0, 1.3),
+                                   (3.4, 0.75), (4.5, 0.75), (5.0, 1.3), (5.5, 1.3), (6.0, 0.85), (7.0, 0.85),
+                                   (7.5, 1.3), (7.9, 1.3), (8.4, 0.95), (9.2, 0.95), (9.7, 1.3)),
+                       turns=((1.2, 90.0, 1.15), (3.3, 135.0, 1.65), (5.9, 120.0, 1.5), (8.3, 100.0, 1.25)))
+
+# Stop, turn on the spot and start again (the quick way to a goal behind): walking at 1.3 m/s, stop within a second
+# while starting to turn, 180° on the spot, walk off; stop again, 90°, walk off.
+_STOP_TURN = ClipSpec("walk_stop_turn_left", "walk", 1.3, 9.0,
+                      speed_keys=((0.0, 1.3), (1.0, 1.3), (1.9, 0.0), (3.7, 0.0), (4.5, 1.2), (6.0, 1.2), (6.8, 0.0),
+                                  (7.8, 0.0), (8.6, 1.2)),
+                      turns=((1.5, 180.0, 2.3), (6.5, 90.0, 1.35)))
 
 CLIPS: tuple[ClipSpec, ...] = (
-    ClipSpec("walk_0.6", "walk", 0.6, 7.0),
-    ClipSpec("walk_0.9", "walk", 0.9, 7.0),
+    ClipSpec("walk_0.6", "walk", 0.6, 6.0),
+    ClipSpec("walk_0.9", "walk", 0.9, 6.0),
     ClipSpec("walk_1.2", "walk", 1.2, 6.0),
     ClipSpec("walk_1.5", "walk", 1.5, 6.0),
     ClipSpec("walk_1.8", "walk", 1.8, 6.0),
     ClipSpec("jog_2.5", "run", 2.5, 6.0),
     ClipSpec("run_3.5", "run", 3.5, 6.0),
-    ClipSpec("walk_curve_left", "walk", 1.2, 8.0, turn_rate_rad_s=0.4),
-    ClipSpec("walk_curve_right", "walk", 1.2, 8.0, turn_rate_rad_s=-0.4),
-    ClipSpec("walk_start_stop", "walk", 1.3, 11.0, start_stop=True),
+    ClipSpec("walk_curve_left", "walk", 1.2, 7.0, turn_rate_rad_s=0.4),
+    ClipSpec("walk_curve_right", "walk", 1.2, 7.0, turn_rate_rad_s=-0.4),
+    ClipSpec("walk_start_stop", "walk", 1.3, 9.0, start_stop=True),
     _TURN_IN_PLACE,
     _mirror("turn_in_place_right", _TURN_IN_PLACE),
     _SHARP_SLOW,
     _mirror("walk_sharp_right_0.9", _SHARP_SLOW),
     _SHARP_FAST,
     _mirror("walk_sharp_right_1.3", _SHARP_FAST),
+    _STOP_TURN,
+    _mirror("walk_stop_turn_right", _STOP_TURN),
     ClipSpec("idle", "idle", 0.0, 6.0),
 )
 

@@ -70,10 +70,11 @@ DEFAULT_SPEED_M_S = 1.2
 DEFAULT_REACH_RADIUS_M = 0.5
 DEFAULT_MIN_TRANSITION_S = 0.5  # controlled modes: see "Minimum time between transitions"
 GOAL_TURN_WEIGHT = 0.35  # goal mode, outside 2 reach radii: the share of the turn-then-straight detour in the cost
-GOAL_BEAM = 96  # goal mode's beam (4 s horizon): bench/control.py, issue 25
+GOAL_BEAM = 128  # goal mode's beam (4 s horizon): bench/control.py, issue 25
 GOAL_HOLD_NEAR_M, GOAL_HOLD_HORIZON_S, GOAL_HOLD_BEAM = 1.5, 6.0, 64  # within this of the goal: hold it
 PATH_BEAM = 48  # path mode's beam (3 s horizon), and its plan is played for PATH_COMMIT_S before replanning
 PATH_COMMIT_S = 0.2
+GOAL_OUTSIDE_M = 1.0  # goal mode: the cost of a frame outside the reach radius, on top of its distance (m)
 GOAL_TABLE_AT = 7  # goal mode's parameters: where the time-to-point table (_time_table) starts
 GOAL_TABLE = (12.0, 121, 61)  # its reach (m), distance and bearing samples (0.1 m, 3°)
 
@@ -512,8 +513,10 @@ def _frame_cost(mode, wx, wz, arc, step, sig, tq, prm, poly_x, poly_z, poly_cum,
         if lag > 0.0:
             e += w_pace * lag * lag
         return e, sig
-    if mode == 1:  # goal: the distance to it (summed: the time-integrated distance); the detour is per edge
-        return math.sqrt((wx - prm[1]) ** 2 + (wz - prm[2]) ** 2), sig
+    if mode == 1:  # goal: the distance to it (summed: the time-integrated distance), plus a constant per frame
+        # outside the reach radius (the time until it is reached); the detour is per edge
+        d = math.sqrt((wx - prm[1]) ** 2 + (wz - prm[2]) ** 2)
+        return (d + prm[6] if d > prm[4] else d), sig
     # steer: face along d and move at the speed asked for
     ux, uz, w_head = prm[3], prm[4], prm[5]
     e = ((step * prm[7] - v) / max(v, 0.3)) ** 2
@@ -655,8 +658,10 @@ def _terminal_cost(mode, x, z, facing_h, sig, prm, poly_x, poly_z, poly_cum, fps
     if mode == 2:  # steer: the turn still owed towards the desired direction, at the graph's fastest turn rate
         return _turn_owed(facing_h, prm[3], prm[4], prm[5], prm[6], fps)
     if mode == 1:  # goal: the distance summed over the time still needed to get there (turning ability, pace)
-        ln = max(prm[0], 0.1) * _time_lookup(x, z, facing_h, prm[1], prm[2], prm[0], prm, GOAL_TABLE_AT)
-        return ln * ln / (2.0 * max(prm[0], 0.1)) * fps
+        t_left = _time_lookup(x, z, facing_h, prm[1], prm[2], prm[0], prm, GOAL_TABLE_AT)
+        ln = max(prm[0], 0.1) * t_left
+        t_out = max(t_left - prm[4] / max(prm[0], 0.1), 0.0)  # frames still outside the reach radius
+        return (ln * ln / (2.0 * max(prm[0], 0.1)) + prm[6] * t_out) * fps
     if prm[5] <= 0.0:
         return 0.0
     v, t_ext = prm[0], prm[5]
@@ -1137,7 +1142,7 @@ class Controller:
             poly_x, poly_z, poly_cum = self._path[:, 0].copy(), self._path[:, 1].copy(), self._cum
         elif self.mode == "goal":  # the time-integrated distance to the goal (module docstring)
             prm = np.concatenate([[v, self._goal[0], self._goal[1], GOAL_TURN_WEIGHT, self.reach_radius_m,
-                                   2.0 * self.reach_radius_m, tab.turn_radius_m], self._time_table(tab)])
+                                   2.0 * self.reach_radius_m, GOAL_OUTSIDE_M], self._time_table(tab)])
         else:
             prm = np.array([v, d.x_m, d.z_m, self._dir[0], self._dir[1], self.heading_weight, omega, fps])
         out = np.empty(horizon + 1, np.int64)

@@ -360,3 +360,28 @@ def test_a_scripted_goal_is_reached_and_the_trajectory_recorded(shared_bvh, tmp_
     q = s["quality"]
     assert q["frames"] == s["walk_frame"][-1] + 1 and 0 < q["foot_skate_m_s"] < 1.0
     assert {"foot_skate_blend_m_s", "source_foot_skate_m_s", "root_dv_transition_ratio"} <= set(q)
+
+
+def test_a_scripted_goal_straight_behind_is_reached_on_the_builtin_set(tmp_path, monkeypatch):
+    """Issue 25: on the built-in clips (this tree's assets/clips), a goal 4 m straight behind the walking character
+    is reached (0.5 m) within 4 m / 1.2 m/s + 4 s, and held: the clips turn on the spot and sharply now."""
+    monkeypatch.setenv("MG_CACHE_DIR", str(tmp_path / "cache"))
+    data = str(Path(__file__).resolve().parents[2] / "assets" / "clips")
+    common = ["--size", "96x64", "--no-ui", "--seed", "1"]
+    assert main(["record", data, "--seconds", "1", "--out", str(tmp_path / "start"), *common]) == 0
+    first = np.array(_session(tmp_path / "start")["trajectory"])
+    ahead = first[15] - first[0]
+    assert np.linalg.norm(ahead) / 0.5 > 0.8, "seed 1 starts walking (so that 'behind' is defined)"
+    goal = (first[0] - 4.0 * ahead / np.linalg.norm(ahead)).tolist()
+    script = tmp_path / "behind.json"
+    script.write_text(json.dumps([{"frame": 0, "goal": goal}]))
+    out = tmp_path / "behind"
+    assert main(["record", data, "--seconds", "10", "--out", str(out), "--script", str(script), *common]) == 0
+    s = _session(out)
+    traj = np.array(s["trajectory"])
+    np.testing.assert_allclose(traj[:16], first[:16])
+    dist = np.linalg.norm(traj - goal, axis=1)
+    hit = np.flatnonzero(dist <= 0.5)
+    assert hit.size, f"never within 0.5 m (closest {dist.min():.2f} m)"
+    assert hit[0] / 30.0 <= 4.0 / 1.2 + 4.0, f"reached after {hit[0] / 30.0:.1f} s"
+    assert dist[hit[0]:].max() <= 1.0 and dist[-1] <= 1.0, "held once reached"

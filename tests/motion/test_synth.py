@@ -418,6 +418,8 @@ def test_any_seed_and_rate_keeps_feet_planted_and_speed_on_target(seed, index, f
     w = rotation_angle(quat_mul(clip.local_quat[1:], quat_conj(clip.local_quat[:-1])))
     assert w.max() < np.radians(25.0) * 60.0 / fps
     if spec.speed_m_s > 0:
-        travelled = np.linalg.norm(np.diff(clip.root_pos_m[:, [0, 2]], axis=0), axis=1).sum()
-        expected = clip.target_speed_m_s[:-1].sum() / fps
+        # where it walks (turning on the spot, the pelvis sways over the stepping feet without going anywhere)
+        walking = clip.target_speed_m_s[:-1] > 0.2
+        travelled = np.linalg.norm(np.diff(clip.root_pos_m[:, [0, 2]], axis=0), axis=1)[walking].sum()
+        expected = clip.target_speed_m_s[:-1][walking].sum() / fps
         assert abs(travelled - expected) <= 0.06 * expected         # sway adds a little path length
