@@ -72,9 +72,9 @@ DEFAULT_MIN_TRANSITION_S = 0.5  # controlled modes: see "Minimum time between tr
 GOAL_TURN_WEIGHT = 0.35  # goal mode, outside 2 reach radii: the share of the turn-then-straight detour in the cost
 GOAL_BEAM = 128  # goal mode's beam (4 s horizon): bench/control.py, issue 25
 GOAL_HOLD_NEAR_M, GOAL_HOLD_HORIZON_S, GOAL_HOLD_BEAM = 1.5, 6.0, 64  # within this of the goal: hold it
-PATH_BEAM = 48  # path mode's beam (3 s horizon), and its plan is played for PATH_COMMIT_S before replanning
+PATH_BEAM = 64  # path mode's beam (3 s horizon), and its plan is played for PATH_COMMIT_S before replanning
 PATH_COMMIT_S = 0.2
-GOAL_OUTSIDE_M = 1.0  # goal mode: the cost of a frame outside the reach radius, on top of its distance (m)
+GOAL_OUTSIDE_M = 2.0  # goal mode: the cost of a frame outside the reach radius, on top of its distance (m)
 GOAL_TABLE_AT = 7  # goal mode's parameters: where the time-to-point table (_time_table) starts
 GOAL_TABLE = (12.0, 121, 61)  # its reach (m), distance and bearing samples (0.1 m, 3°)
 

@@ -349,8 +349,7 @@ def test_steering_turns_the_walk_to_the_desired_direction(builtin_graph):
 
 
 def test_goal_is_approached(builtin_graph, games105_db):
-    """A goal ahead-and-aside on the built-in clips (they turn on ~3.5 m circles: a goal behind takes a ~20 s loop),
-    and goals behind on games105 (~1.5 m turns)."""
+    """A goal ahead-and-aside on the built-in clips, and goals behind on games105 (~1.5 m turns)."""
     from mgcore.synthesis.walk import root_heading
 
     group, db = games105_db
@@ -481,3 +480,48 @@ def test_controllers_on_an_empty_graph_defer_to_the_clip(games105_db):
     w = Walker(g, seed=0)
     w.set_controller(c)
     assert len(w.take(50)) == 50 and c.route_xz().shape == (0, 2) and c.stats()["decisions"] == 0
+
+
+def test_turning_ability_of_the_builtin_set_turns_on_the_spot_and_sharply(builtin_graph):
+    """Issue 25: the built-in clips turn on the spot (~2 rad/s) and walk tight corners (radius under 0.5 m at
+    0.5-0.9 m/s), where they used to turn on 3 m circles at most."""
+    group, _ = builtin_graph
+    ab = control.turning_ability(group)
+    assert ab.in_place_rad_s > 1.2
+    slow = (ab.speed_m_s > 0.4) & (ab.speed_m_s < 1.0)
+    assert slow.any() and (ab.speed_m_s[slow] / ab.rate_rad_s[slow]).min() < 0.5
+    assert ab.corner_radius_m < 0.5
+    packed = ab.packed(max_speed_m_s=1.0)
+    assert packed[0] == ab.in_place_rad_s and int(packed[2]) == (packed.shape[0] - 3) // 2
+    assert np.all(packed[3::2] <= 1.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(turn=st.floats(20.0, 160.0), leg=st.floats(1.0, 6.0))
+def test_pace_profile_keeps_the_pace_on_straights_and_slows_for_corners(turn, leg):
+    """The reference time along a rounded corner: never faster than the pace, and slower through a sharp corner
+    that the graph can only make slowly (a shallow one is spread over the straights beside it)."""
+    ab = control.TurningAbility(np.array([0.6, 1.2]), np.array([2.0, 0.4]), 2.0, 0.3)
+    h = np.radians(turn)
+    path = control.round_corners(np.array([[0.0, 0.0], [0.0, leg], [leg * np.sin(h), leg + leg * np.cos(h)]]), 0.3)
+    cum = control.polyline_arclength(path)
+    tcum = control.pace_profile(path, cum, ab, 1.2)
+    speed = np.diff(cum) / np.diff(tcum)
+    assert np.all(speed <= 1.2 + 1e-9) and tcum[-1] >= cum[-1] / 1.2 - 1e-9
+    assert np.all(np.diff(tcum) > 0)
+    if turn >= 60.0:  # a sharp corner on a 0.3 m radius is too tight at 1.2 m/s (0.4 rad/s): slow to 0.6
+        assert speed.min() <= 0.6 + 1e-6
+
+
+def test_goal_straight_behind_is_reached_in_time_on_the_builtin_set(builtin_graph):
+    """Issue 25's goal target on the built-in clips, from walking forward at 1.2 m/s: goals 2, 4 and 8 m straight
+    behind (and 3 m at 135°) reached within 0.5 m in (distance / 1.2 m/s + 4 s), turning on the spot or sharply."""
+    _, graph = builtin_graph
+    tab = control.EdgeTables.from_graph(graph)
+    start = control.standing_or_walking_start(tab, speed_m_s=1.2)
+    for goal in ([0.0, -2.0], [0.0, -4.0], [0.0, -8.0], [3.0 * np.sin(2.36), 3.0 * np.cos(2.36)]):
+        d = float(np.hypot(*goal))
+        budget = d / 1.2 + 4.0
+        frames, _, ctl, hit = control.follow_goal(graph, goal, start=start, max_seconds=budget + 1.0)
+        assert hit is not None and hit / 30.0 <= budget, (goal, None if hit is None else hit / 30.0, budget)
+        assert ctl.stats()["planning_cpu_ms_mean"] < 30.0  # generous here; bench/control.py measures the target
