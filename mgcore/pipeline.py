@@ -40,6 +40,7 @@ class Options:
     trim: str = "auto"                # mgcore.motion.dataset.load_motions: trim, root_offset, group_by
     root_offset: str = "replace"
     group_by: str = "names"
+    filter_hz: float | str = 6.0      # low-pass of what is differentiated (mgcore.motion.filtering): Hz, "auto", 0 off
     body_table: str = "male"          # Plagenhoef 1983 table: male, female, average
     mass_kg: float = 75.0
     window: int | None = None         # database window k in frames (None: nearest 1/3 s)
@@ -55,11 +56,12 @@ class Options:
     OPTION_NAMES = {"fps": "--fps", "scale": "--scale", "mass_kg": "--mass", "window": "--window",
                     "max_memory_bytes": "--max-memory", "body_table": "--body", "root_offset": "--root-offset",
                     "group_by": "--group-by", "momentum_pairing": "--momentum-pairing", "trim": "--trim",
-                    "weights": "--weights", "cache_dir": "--cache"}
+                    "weights": "--weights", "cache_dir": "--cache", "filter_hz": "--filter-hz"}
 
     def checked(self) -> Options:
         """These options with every value validated and normalised (ValidationError naming the option)."""
         from mgcore.database.tiling import check_window
+        from mgcore.motion.filtering import check_filter_hz
 
         for name, allowed in self.CHOICES.items():
             value = getattr(self, name)
@@ -69,11 +71,12 @@ class Options:
             self, fps=validate.check_fps(self.fps), scale=validate.check_scale_value(self.scale),
             mass_kg=validate.check_mass(self.mass_kg), window=check_window(self.window),
             max_memory_bytes=validate.check_budget(self.max_memory_bytes, "--max-memory"),
-            use_cache=bool(self.use_cache))
+            use_cache=bool(self.use_cache), filter_hz=_checked_filter(self.filter_hz, check_filter_hz))
 
     def load_kwargs(self) -> dict:
         """The keywords of mgcore.motion.dataset.load_motions besides path, fps and scale."""
-        return {"trim": self.trim, "root_offset": self.root_offset, "group_by": self.group_by}
+        return {"trim": self.trim, "root_offset": self.root_offset, "group_by": self.group_by,
+                "filter_hz": self.filter_hz}
 
     def database_params(self):
         """The mgcore.database.cache.DatabaseParams of these options (everything that goes into the cache key)."""
@@ -83,6 +86,14 @@ class Options:
                               body_table=self.body_table, mass_kg=self.mass_kg,
                               max_memory_bytes=self.max_memory_bytes, momentum_pairing=self.momentum_pairing,
                               load=self.load_kwargs())
+
+
+def _checked_filter(value, check):
+    """--filter-hz checked by `check` (mgcore.motion.filtering.check_filter_hz), as a ValidationError."""
+    try:
+        return check(value)
+    except ValueError as exc:
+        raise ValidationError(str(exc)) from None
 
 
 def open(path: str | os.PathLike | None = None, options: Options | None = None, **overrides) -> Pipeline:  # noqa: A001

@@ -59,6 +59,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from mgcore.database import aot
 from mgcore.synthesis.graph import TRANSITION
 from mgcore.synthesis.walk import Walker, WalkFrames, blend_weights, root_heading
 
@@ -75,7 +76,7 @@ GOAL_HOLD_NEAR_M, GOAL_HOLD_HORIZON_S, GOAL_HOLD_BEAM = 1.5, 6.0, 64  # within t
 PATH_BEAM = 64  # path mode's beam (3 s horizon), and its plan is played for PATH_COMMIT_S before replanning
 PATH_COMMIT_S = 0.2
 GOAL_OUTSIDE_M = 2.0  # goal mode: the cost of a frame outside the reach radius, on top of its distance (m)
-GOAL_TABLE_AT = 7  # goal mode's parameters: where the time-to-point table (_time_table) starts
+GOAL_TABLE_AT = 7  # goal mode's parameters: where the time-to-point table (time_table) starts
 GOAL_TABLE = (12.0, 121, 61)  # its reach (m), distance and bearing samples (0.1 m, 3°)
 
 
@@ -221,14 +222,6 @@ class TurningAbility:
     rate_rad_s: np.ndarray
     in_place_rad_s: float
     corner_radius_m: float
-
-    def packed(self, max_speed_m_s: float = np.inf) -> np.ndarray:
-        """[in_place_rad_s, STOP_START_S, K, v_1, ω_1, ..., v_K, ω_K] for the numba cost: the walking bins up to
-        `max_speed_m_s` (a turn faster than the pace is never the quicker way)."""
-        walk = (self.speed_m_s >= ABILITY_SPEED_EDGES_M_S[1]) & (self.rate_rad_s > 0.05) & \
-            (self.speed_m_s <= max_speed_m_s)
-        pairs = np.stack([self.speed_m_s[walk], self.rate_rad_s[walk]], axis=1).reshape(-1)
-        return np.concatenate([[self.in_place_rad_s, STOP_START_S, float(walk.sum())], pairs])
 
 
 def turning_ability(group, min_frames: int = 10) -> TurningAbility:
@@ -457,7 +450,7 @@ def project_on_polyline(point_xz, path_xz: np.ndarray, cum: np.ndarray, s_lo: fl
 
 # ---- the search ---------------------------------------------------------------------------------------------
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _poly_at(s, px, pz, cum):  # pragma: no cover - numba
     n = cum.shape[0]
     if s <= 0.0:
@@ -470,7 +463,7 @@ def _poly_at(s, px, pz, cum):  # pragma: no cover - numba
     return px[i] + t * (px[i + 1] - px[i]), pz[i] + t * (pz[i + 1] - pz[i])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _project_window(wx, wz, sig, px, pz, cum):  # pragma: no cover - numba
     """Nearest point of the polyline to (wx, wz) among arc lengths [sig − 0.3, sig + 0.6] m: (arc, distance²)."""
     n = cum.shape[0]
@@ -491,7 +484,7 @@ def _project_window(wx, wz, sig, px, pz, cum):  # pragma: no cover - numba
     return best_s, best_d
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _frame_cost(mode, wx, wz, arc, step, sig, tq, prm, poly_x, poly_z, poly_cum, facing_h):  # pragma: no cover
     """The cost of one played frame at world floor point (wx, wz), arc walked `arc` (m), `step` (m) moved in this
     frame, time tq (s), and the progress `sig` (m along the path) it reaches: (cost, new sig)."""
@@ -525,98 +518,68 @@ def _frame_cost(mode, wx, wz, arc, step, sig, tq, prm, poly_x, poly_z, poly_cum,
     return e, sig
 
 
-@nb.njit(cache=True)
-def _dubins_to_point(x, z, facing_h, gx, gz, r):  # pragma: no cover - numba
-    """Length (m) of the shortest path from (x, z) heading `facing_h` to the point (gx, gz) for a walker that turns
-    on circles of radius ≥ r: turn on the circle on the goal's side until facing the goal, then straight on."""
-    fx, fz = math.sin(facing_h), math.cos(facing_h)
-    best = np.inf
-    for side in (-1.0, 1.0):
-        nx, nz = side * fz, -side * fx  # a unit normal of the heading
-        cx, cz = x + r * nx, z + r * nz
+def _dubins_parts_np(gx: np.ndarray, gz: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """(turn angle [N], straight length [N]) of the shortest turn-then-straight way (as `_dubins_to_point`) from the
+    origin facing +z to each point (gx, gz), turning on circles of radius r; a point inside both circles: half a
+    turn and the distance."""
+    best = np.full(gx.shape, np.inf)
+    phi_b = np.full(gx.shape, np.pi)
+    st_b = np.hypot(gx, gz)
+    for side in (-1.0, 1.0):  # the two turning circles
+        cx, cz = side * r, 0.0  # centre: origin + r·n, n = side·(fz, −fx) = side·(1, 0) facing +z
         qx, qz = gx - cx, gz - cz
-        dd = math.sqrt(qx * qx + qz * qz)
-        if dd < r:
+        dd = np.hypot(qx, qz)
+        ok = dd >= r
+        ax, az = -side * r, 0.0  # centre → walker
+        sense = 1.0 if ax * 1.0 - az * 0.0 > 0.0 else -1.0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ang_t = np.arctan2(qz, qx) - sense * np.arccos(np.clip(r / np.maximum(dd, 1e-12), -1.0, 1.0))
+        phi = np.remainder((ang_t - np.arctan2(az, ax)) * sense, 2.0 * np.pi)
+        st = np.sqrt(np.maximum(dd * dd - r * r, 0.0))
+        better = ok & (r * phi + st < best)
+        best = np.where(better, r * phi + st, best)
+        phi_b = np.where(better, phi, phi_b)
+        st_b = np.where(better, st, st_b)
+    return phi_b, st_b
+
+
+def time_to_points(gx: np.ndarray, gz: np.ndarray, pace_m_s: float, ability: TurningAbility,
+                   max_speed_m_s: float = np.inf) -> np.ndarray:
+    """The least time (s) `[N]` to reach each point (gx, gz) from the origin facing +z at the pace, by the graph's
+    turning ability: turn on the spot (stop, turn, start: STOP_START_S + angle / in-place rate) then walk straight,
+    or turn walking at one of the ability's speeds up to `max_speed_m_s` (angle / its rate, on its radius) then
+    walk straight; the fastest of these (straight on at the pace when no ability is known)."""
+    v = max(float(pace_m_s), 0.1)
+    gx, gz = np.asarray(gx, np.float64), np.asarray(gz, np.float64)
+    d = np.hypot(gx, gz)
+    best = np.full(d.shape, np.inf)
+    if ability.in_place_rad_s > 0.0:
+        bearing = np.abs(np.arctan2(gx, gz))
+        best = STOP_START_S + bearing / ability.in_place_rad_s + d / v
+    for vk, wk in zip(ability.speed_m_s.tolist(), ability.rate_rad_s.tolist(), strict=True):  # a few speed bins
+        if vk < ABILITY_SPEED_EDGES_M_S[1] or wk <= 0.05 or vk > max_speed_m_s:
             continue
-        ax, az = -r * nx, -r * nz  # centre → walker
-        sense = 1.0 if ax * fz - az * fx > 0.0 else -1.0  # the direction the walker goes round the circle
-        beta = math.acos(r / dd)
-        ang_t = math.atan2(qz, qx) - sense * beta  # centre → tangent point
-        phi = (ang_t - math.atan2(az, ax)) * sense
-        phi = phi - 2.0 * math.pi * math.floor(phi / (2.0 * math.pi))
-        best = min(best, r * phi + math.sqrt(dd * dd - r * r))
-    if best == np.inf:  # the goal is inside both turning circles: go round
-        best = math.sqrt((gx - x) ** 2 + (gz - z) ** 2) + math.pi * r
-    return best
+        phi, st = _dubins_parts_np(gx, gz, vk / wk)
+        best = np.minimum(best, phi / wk + st / v)
+    best = np.where(np.isfinite(best), best, d / v)
+    return np.where(d < 1e-9, 0.0, best)
 
 
-@nb.njit(cache=True)
-def _dubins_parts(x, z, facing_h, gx, gz, r):  # pragma: no cover - numba
-    """(turn angle, straight length) of the shortest turn-then-straight way (_dubins_to_point) to (gx, gz); a goal
-    inside both turning circles: half a turn and the distance."""
-    fx, fz = math.sin(facing_h), math.cos(facing_h)
-    best, best_phi, best_st = np.inf, math.pi, math.sqrt((gx - x) ** 2 + (gz - z) ** 2)
-    for side in (-1.0, 1.0):
-        nx, nz = side * fz, -side * fx
-        cx, cz = x + r * nx, z + r * nz
-        qx, qz = gx - cx, gz - cz
-        dd = math.sqrt(qx * qx + qz * qz)
-        if dd < r:
-            continue
-        ax, az = -r * nx, -r * nz
-        sense = 1.0 if ax * fz - az * fx > 0.0 else -1.0
-        ang_t = math.atan2(qz, qx) - sense * math.acos(r / dd)
-        phi = (ang_t - math.atan2(az, ax)) * sense
-        phi = phi - 2.0 * math.pi * math.floor(phi / (2.0 * math.pi))
-        st = math.sqrt(dd * dd - r * r)
-        if r * phi + st < best:
-            best, best_phi, best_st = r * phi + st, phi, st
-    return best_phi, best_st
+def time_table(pace_m_s: float, ability: TurningAbility, d_max: float, nd: int, na: int,
+               max_speed_m_s: float = np.inf) -> np.ndarray:
+    """`[nd·na]` time_to_points to the points at distance d_max·i/(nd − 1) and bearing π·j/(na − 1) (either side:
+    the ability is the same both ways), row-major in (i, j): what `_time_lookup` reads."""
+    dist = d_max * np.arange(nd) / (nd - 1)
+    bearing = np.pi * np.arange(na) / (na - 1)
+    gx = dist[:, None] * np.sin(bearing)[None, :]
+    gz = dist[:, None] * np.cos(bearing)[None, :]
+    return time_to_points(gx, gz, pace_m_s, ability, max_speed_m_s).reshape(-1)
 
 
-@nb.njit(cache=True)
-def _time_to_point(x, z, facing_h, gx, gz, v, ab, off):  # pragma: no cover - numba
-    """The least time (s) to reach (gx, gz) from (x, z) facing `facing_h` at the pace v, by the graph's turning
-    ability packed in ab[off:] (TurningAbility.packed): turn on the spot (stop, turn, start: STOP_START_S + angle /
-    in-place rate) then walk straight, or turn walking at one of the ability's speeds (angle / its rate, on its
-    radius) then walk straight; the fastest of these."""
-    v = max(v, 0.1)
-    d = math.sqrt((gx - x) ** 2 + (gz - z) ** 2)
-    if d < 1e-9:
-        return 0.0
-    best = np.inf
-    if ab[off] > 0.0:
-        c = (math.sin(facing_h) * (gx - x) + math.cos(facing_h) * (gz - z)) / d
-        best = ab[off + 1] + math.acos(min(1.0, max(-1.0, c))) / ab[off] + d / v
-    n = int(ab[off + 2])
-    for k in range(n):
-        vk, wk = ab[off + 3 + 2 * k], ab[off + 4 + 2 * k]
-        phi, st = _dubins_parts(x, z, facing_h, gx, gz, vk / wk)
-        t = phi / wk + st / v
-        if t < best:
-            best = t
-    if best == np.inf:  # no ability known: straight on
-        best = d / v
-    return best
-
-
-@nb.njit(cache=True)
-def _time_table(v, ab, d_max, nd, na):  # pragma: no cover - numba
-    """`[nd·na]` _time_to_point from the origin facing +z to goals at distance d_max·i/(nd − 1) and bearing
-    π·j/(na − 1) (either side: the ability is the same both ways), row-major in (i, j)."""
-    out = np.empty(nd * na)
-    for i in range(nd):
-        d = d_max * i / (nd - 1)
-        for j in range(na):
-            a = math.pi * j / (na - 1)
-            out[i * na + j] = _time_to_point(0.0, 0.0, 0.0, d * math.sin(a), d * math.cos(a), v, ab, 0)
-    return out
-
-
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _time_lookup(x, z, facing_h, gx, gz, v, prm, off):  # pragma: no cover - numba
-    """_time_to_point from the table (_time_table) packed in prm[off:] as [d_max, nd, na, table...]: bilinear in
-    distance and |bearing|; beyond d_max, the rest at the pace."""
+    """The least time to (gx, gz) from the table (time_table) packed in prm[off:] as [d_max, nd, na, table...]:
+    bilinear in distance and |bearing| from (x, z) facing `facing_h`; beyond d_max, the rest at the pace."""
     d_max, nd, na = prm[off], int(prm[off + 1]), int(prm[off + 2])
     rx, rz = gx - x, gz - z
     d = math.sqrt(rx * rx + rz * rz)
@@ -638,7 +601,7 @@ def _time_lookup(x, z, facing_h, gx, gz, v, prm, off):  # pragma: no cover - num
     return t0 + ti * (t1 - t0) + extra
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _turn_owed(facing_h, ux, uz, w_head, omega, fps):  # pragma: no cover - numba
     """A cost-to-go for the heading: the frames the turn from `facing_h` to the unit direction (ux, uz) takes at
     `omega` rad/s, each at half the heading cost of the gap (a walk that stands facing away pays for the U-turn it
@@ -650,7 +613,7 @@ def _turn_owed(facing_h, ux, uz, w_head, omega, fps):  # pragma: no cover - numb
     return w_head * (1.0 - c) * 0.5 * (gap / omega) * fps
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _terminal_cost(mode, x, z, facing_h, sig, prm, poly_x, poly_z, poly_cum, fps):  # pragma: no cover - numba
     """Path mode, at the horizon: where walking on along the facing for `prm[5]` s at the pace would lead, against
     the path point as far ahead, squared and counted for half those frames (a walk that reaches the horizon facing
@@ -671,7 +634,7 @@ def _terminal_cost(mode, x, z, facing_h, sig, prm, poly_x, poly_z, poly_cum, fps
     return ((ex - tx) ** 2 + (ez - tz) ** 2) * 0.5 * t_ext * fps
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, samp_z, seg_out,
                  node0, px0, pz0, h0, since0, min_frames, horizon, fps, beam, facing,
                  mode, prm, poly_x, poly_z, poly_cum, out_edges):  # pragma: no cover - numba
@@ -819,6 +782,14 @@ def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, sa
     return min(depth, out_edges.shape[0]), evaluated
 
 
+# Compiled at install (mgcore.database.aot): a fresh install's first plan pays no numba compile (~3.7 s of CPU).
+# A change to _beam_search's parameters needs this signature changed alike (else the JIT runs, with a warning).
+BEAM_SEARCH = aot.Kernel("beam_search", _beam_search, (
+    "ptr order dst kind frames: i8[1]; dx dz dh: f8[1]; samp_ptr: i8[1]; samp_x samp_z: f8[1]; seg_out: i8[1]; "
+    "node0: i8; px0 pz0 h0: f8; since0 min_frames horizon: i8; fps: f8; beam: i8; facing: f8; mode: i8; "
+    "prm poly_x poly_z poly_cum: f8[1]; out_edges: i8[1] -> i8 i8"))
+
+
 def _warm_up(tab: EdgeTables) -> None:
     """One tiny search, so that numba's compile (or load from its disk cache, ~0.5 s) is paid when the tables are
     built, not inside the first decision."""
@@ -826,13 +797,12 @@ def _warm_up(tab: EdgeTables) -> None:
         return
     out = np.empty(3, np.int64)
     one = np.zeros(2)
-    ab = np.array([1.0, 1.0, 1.0, 1.0, 1.0])  # a one-bin ability, and a 2 × 2 time table from it
-    goal = np.concatenate([[1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 1.0, 1.0, 2.0, 2.0], _time_table(1.0, ab, 1.0, 2, 2)])
+    goal = np.array([1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 1.0, 1.0, 2.0, 2.0, 0.0, 0.0, 1.0, 1.0])  # + a 2 × 2 time table
     for mode, prm in ((0, np.array([1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0])), (1, goal),
                       (2, np.array([1.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, tab.fps]))):
-        _beam_search(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh, tab.samp_ptr,
-                     tab.samp_x, tab.samp_z, tab.seg_out, 0, 0.0, 0.0, 0.0, 0, 0, 2, tab.fps, 1, 0.0, mode, prm,
-                     one, one, np.array([0.0, 1.0]), out)
+        BEAM_SEARCH(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh, tab.samp_ptr,
+                    tab.samp_x, tab.samp_z, tab.seg_out, 0, 0.0, 0.0, 0.0, 0, 0, 2, tab.fps, 1, 0.0, mode, prm,
+                    one, one, np.array([0.0, 1.0]), out)
 
 
 def rollout_xz(tab: EdgeTables, edges: np.ndarray, x: float, z: float, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -1112,12 +1082,13 @@ class Controller:
 
     def _time_table(self, tab: EdgeTables) -> np.ndarray:
         """[d_max, nd, na, table...]: the least time to any point within GOAL_TABLE's reach at this pace by the
-        graph's turning ability (_time_table), computed once per graph and pace."""
+        graph's turning ability (time_table), computed once per graph and pace."""
         key = (id(tab), self.speed_m_s, self.turn_radius_m)
         if self._table_key != key:
             d_max, nd, na = GOAL_TABLE
-            ab = self._ability(tab).packed(max_speed_m_s=1.15 * max(self.speed_m_s, 0.5))
-            self._table = np.concatenate([[d_max, nd, na], _time_table(self.speed_m_s, ab, d_max, nd, na)])
+            table = time_table(self.speed_m_s, self._ability(tab), d_max, nd, na,
+                               max_speed_m_s=1.15 * max(self.speed_m_s, 0.5))
+            self._table = np.concatenate([[d_max, nd, na], table])
             self._table_key = key
         return self._table
 
@@ -1146,10 +1117,10 @@ class Controller:
         else:
             prm = np.array([v, d.x_m, d.z_m, self._dir[0], self._dir[1], self.heading_weight, omega, fps])
         out = np.empty(horizon + 1, np.int64)
-        n, _ = _beam_search(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh,
-                            tab.samp_ptr, tab.samp_x, tab.samp_z, tab.seg_out, int(d.node), d.x_m, d.z_m,
-                            d.heading_rad, int(d.since), int(d.min_frames), horizon, fps, beam, tab.facing,
-                            mode, prm, poly_x, poly_z, poly_cum, out)
+        n, _ = BEAM_SEARCH(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh,
+                           tab.samp_ptr, tab.samp_x, tab.samp_z, tab.seg_out, int(d.node), d.x_m, d.z_m,
+                           d.heading_rad, int(d.since), int(d.min_frames), horizon, fps, beam, tab.facing,
+                           mode, prm, poly_x, poly_z, poly_cum, out)
         self._plans += 1
         if n == 0:
             self._reset_plan()

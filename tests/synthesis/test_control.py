@@ -491,9 +491,23 @@ def test_turning_ability_of_the_builtin_set_turns_on_the_spot_and_sharply(builti
     slow = (ab.speed_m_s > 0.4) & (ab.speed_m_s < 1.0)
     assert slow.any() and (ab.speed_m_s[slow] / ab.rate_rad_s[slow]).min() < 0.5
     assert ab.corner_radius_m < 0.5
-    packed = ab.packed(max_speed_m_s=1.0)
-    assert packed[0] == ab.in_place_rad_s and int(packed[2]) == (packed.shape[0] - 3) // 2
-    assert np.all(packed[3::2] <= 1.0)
+    # a goal straight behind: turning on the spot (or on a tight walking circle) beats a 3 m loop
+    t_behind = control.time_to_points(np.array([0.0]), np.array([-4.0]), 1.2, ab)[0]
+    assert t_behind <= 4.0 / 1.2 + 4.0
+    one_radius = control.TurningAbility(np.array([1.2]), np.array([0.4]), 0.0, 3.0)
+    assert control.time_to_points(np.array([0.0]), np.array([-4.0]), 1.2, one_radius)[0] > t_behind + 3.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(gx=st.floats(-8.0, 8.0), gz=st.floats(-8.0, 8.0), r=st.floats(0.2, 3.0))
+def test_turn_then_straight_length_matches_the_sampled_route(gx, gz, r):
+    """The vectorised turn-then-straight parts (the goal cost's table) give the length of dubins_path_xz's route."""
+    if min(np.hypot(gx - r, gz), np.hypot(gx + r, gz)) < r + 0.05:
+        return  # inside (or on) a turning circle: the route takes another way round
+    phi, st_m = control._dubins_parts_np(np.array([gx]), np.array([gz]), r)
+    route = control.dubins_path_xz(0.0, 0.0, 0.0, [gx, gz], r, step_m=0.01)
+    length = np.linalg.norm(np.diff(route, axis=0), axis=1).sum()
+    assert r * phi[0] + st_m[0] == pytest.approx(length, rel=2e-3, abs=2e-3)
 
 
 @settings(max_examples=25, deadline=None)
@@ -509,8 +523,12 @@ def test_pace_profile_keeps_the_pace_on_straights_and_slows_for_corners(turn, le
     speed = np.diff(cum) / np.diff(tcum)
     assert np.all(speed <= 1.2 + 1e-9) and tcum[-1] >= cum[-1] / 1.2 - 1e-9
     assert np.all(np.diff(tcum) > 0)
-    if turn >= 60.0:  # a sharp corner on a 0.3 m radius is too tight at 1.2 m/s (0.4 rad/s): slow to 0.6
+    # a sharp corner on a 0.3 m radius is too tight at 1.2 m/s (0.4 rad/s): slow to 0.6 on its arc (a 60-100° arc
+    # has one or two points, so that the slowest stretch, between them and the straights, averages up to 0.76)
+    if turn >= 100.0:
         assert speed.min() <= 0.6 + 1e-6
+    elif turn >= 60.0:
+        assert speed.min() <= 0.8
 
 
 def test_goal_straight_behind_is_reached_in_time_on_the_builtin_set(builtin_graph):
@@ -525,3 +543,19 @@ def test_goal_straight_behind_is_reached_in_time_on_the_builtin_set(builtin_grap
         frames, _, ctl, hit = control.follow_goal(graph, goal, start=start, max_seconds=budget + 1.0)
         assert hit is not None and hit / 30.0 <= budget, (goal, None if hit is None else hit / 30.0, budget)
         assert ctl.stats()["planning_cpu_ms_mean"] < 30.0  # generous here; bench/control.py measures the target
+
+
+def test_beam_search_machine_code_equals_numbas_jit(builtin_graph, monkeypatch):
+    """The planner's beam search runs as machine code compiled at install (control.BEAM_SEARCH, mgcore.database.aot):
+    on the calls a path, a goal and a steer walk make, it returns and writes what numba's JIT does, bit for bit."""
+    from tests.aot_helpers import assert_native_equals_jit, record_calls
+
+    _, graph = builtin_graph
+    calls = record_calls(monkeypatch, control.BEAM_SEARCH)
+    for mode, target in (("path", {"path_xz": [[0, 0], [4, 0], [4, 4]]}), ("goal", {"goal_xz": [-3.0, -2.0]}),
+                         ("steer", {"direction_xz": [0.0, -1.0]})):
+        walker = Walker(graph, seed=1, min_transition_s=0.5)
+        walker.set_controller(control.Controller(graph, mode, **target))
+        walker.take(150)
+    assert len(calls) > 10
+    assert_native_equals_jit(control.BEAM_SEARCH, calls[:: max(1, len(calls) // 12)])
