@@ -20,25 +20,32 @@ between transitions: `since < min_frames` plays on along the clip). The search i
 bucket per frame count, and at each count the `beam` cheapest (one per graph node) are extended; a walk that already
 costs more than the best complete one is pruned (costs are sums of non-negative terms). Cost per played frame over a
 horizon of `horizon_s` (frames beyond it not counted), plus a cost-to-go at the horizon:
-- path: the polyline's corners are first rounded to the tightest turn the clips make (`turning_radius_m`,
+The graph's turning ability (issue 25) is `turning_ability(group)`: per speed bin, the fastest sustained facing rate
+its clips make (95th percentile over 1 s windows), turning on the spot included; not a single radius.
+- path: the polyline's corners are first rounded to the tightest walking turn (`TurningAbility.corner_radius_m`,
   `round_corners`), then per frame the squared distance to the path (`path_cost="nearest"`: its nearest point,
-  progress tracked forward; "arc": Kovar's point at equal arc length; "time": a point moving at the pace), plus
-  `pace_weight`·lag², lag = how far the progress falls behind min(L, s₀ + v·t), so that standing still is not a
-  solution (v = `speed_m_s`);
+  progress tracked forward; "arc": Kovar's point at equal arc length; "time": a point moving at the reference pace),
+  plus `pace_weight`·lag², lag = how far the progress falls behind the reference pace: v = `speed_m_s` on the
+  straights, slowing through each corner to the fastest speed whose turn rate makes it (`pace_profile`, 1 m/s²),
+  so that standing still is not a solution and slowing down for a sharp corner is not penalised;
 - goal: per frame the distance d (m) to the goal, i.e. the time-integrated distance, so that getting there soon
-  and staying there are both cheap; beyond 2 reach radii (1 m) plus `GOAL_TURN_WEIGHT`·(L − d), L the length of
-  the shortest turn-then-straight way there (`_dubins_to_point`, heading interpolated along the edge), so that
-  standing 1.5 m beside a goal that lies inside the turning circle is not cheap; at the horizon the integral over
-  the rest of the way at the pace v, L²/2v·fps. Once there the cheapest walks stay close: the tightest loops the
-  graph has, or standing (an idle clip) where the graph reaches one. Horizon 6 s, beam 64: long enough to see a
-  way into such a loop. bench/goal_hold.py (games105, walker gap 1 s, cleanup on, 36 goals 4.1–4.2 m away, 10 s):
-  all 36 come within 1 m, none leaves 1 m again, all end within 1 m; the earlier cost (a Dubins route, squared
-  distance near the goal, 3 s) left 4 of the first 18 > 1 m. The 0.5 s gap below matters: at 1 s, 6 of 18;
+  and staying there are both cheap, plus GOAL_OUTSIDE_M per frame outside the reach radius (the time until it is
+  reached); beyond 2 reach radii (1 m), per edge, `GOAL_TURN_WEIGHT`·(v·T − d) for its frames, T the least time
+  there by the turning ability (`time_to_points`: turn on the spot, stop and start included, or walk a turn at any
+  of the ability's speeds, then straight on at the pace; read from a table per graph and pace, `time_table`,
+  `_time_lookup`), so that standing beside a goal that lies inside a turning circle, or walking away from one
+  behind, is not cheap; at the horizon the integral over the rest of the way, (v·T)²/2v·fps, + GOAL_OUTSIDE_M per
+  frame of T. Once there the cheapest walks stay close: the tightest loops the graph has, or standing where the
+  graph reaches it. Horizon 4 s, beam GOAL_BEAM (128); within GOAL_HOLD_NEAR_M (1.5 m) of the goal 6 s and beam 64,
+  long enough to see a way into such a loop. bench/goal_hold.py (games105, walker gap 1 s, cleanup on, 36 goals
+  4.1–4.2 m away, 10 s): all 36 come within 1 m, none leaves 1 m again, all end within 1 m (before issue 25; the
+  hold test in tests/synthesis/test_control.py still passes). The 0.5 s gap below matters: at 1 s, 6 of 18;
 - steer: heading error `heading_weight`·(1 − cos) + the speed error, per frame; at the horizon the turn still owed at
   the clips' fastest turn rate (`_turn_owed`), so that standing facing away is not the cheapest answer.
 Facing = root heading + the group's facing offset (`facing_offset`). The best complete walk is the plan; its first
-`commit_s` seconds are played before replanning (path), or it is replanned at every node with a choice (goal, steer:
-`commit_s = 0`). A node where the walker is not where the plan expected, or a new target, replans.
+`commit_s` seconds are played before replanning (path: PATH_COMMIT_S, 0.2 s, beam PATH_BEAM, 64), or it is
+replanned at every node with a choice (goal, steer: `commit_s = 0`). A node where the walker is not where the plan
+expected, or a new target, replans.
 
 Minimum time between transitions
 --------------------------------
@@ -303,6 +310,7 @@ def dubins_path_xz(x: float, z: float, facing_h: float, goal_xz, radius_m: float
         sense = 1.0 if a[0] * f[1] - a[1] * f[0] > 0 else -1.0
         ang_t = np.arctan2(q[1], q[0]) - sense * np.arccos(r / dd)
         phi = float(np.remainder((ang_t - np.arctan2(a[1], a[0])) * sense, 2.0 * np.pi))
+        phi = 0.0 if phi > 2.0 * np.pi - 1e-9 else phi  # facing the goal already: no turn, not a whole one
         length = r * phi + np.sqrt(dd * dd - r * r)
         if best is None or length < best[0]:
             best = (length, c, a, sense, phi)
@@ -535,6 +543,7 @@ def _dubins_parts_np(gx: np.ndarray, gz: np.ndarray, r: float) -> tuple[np.ndarr
         with np.errstate(invalid="ignore", divide="ignore"):
             ang_t = np.arctan2(qz, qx) - sense * np.arccos(np.clip(r / np.maximum(dd, 1e-12), -1.0, 1.0))
         phi = np.remainder((ang_t - np.arctan2(az, ax)) * sense, 2.0 * np.pi)
+        phi = np.where(phi > 2.0 * np.pi - 1e-9, 0.0, phi)  # facing the goal already: no turn, not a whole one
         st = np.sqrt(np.maximum(dd * dd - r * r, 0.0))
         better = ok & (r * phi + st < best)
         best = np.where(better, r * phi + st, best)
@@ -1104,7 +1113,9 @@ class Controller:
         commit_s = self._commit_s if self._commit_s is not None else (PATH_COMMIT_S if self.mode == "path" else 0.0)
         horizon = max(1, int(round(horizon_s * fps)))
         v = self.speed_m_s
-        omega = max(v, 0.5) / max(tab.turn_radius_m, 0.1)  # the fastest sustained turn, rad/s
+        ab = self._ability(tab)  # the fastest sustained turn (rad/s) the graph makes, on the spot or walking
+        omega = max([ab.in_place_rad_s, *ab.rate_rad_s.tolist()]) if ab.rate_rad_s.shape[0] or ab.in_place_rad_s \
+            else max(v, 0.5) / max(tab.turn_radius_m, 0.1)
         poly_x = poly_z = poly_cum = np.zeros(1)
         if self.mode == "path":
             t0 = float(np.interp(self._s_track, self._cum, self._tcum))
@@ -1161,11 +1172,12 @@ def _points(value, name: str) -> np.ndarray:
 def make_controller(mode: str, graph, **params) -> Controller:
     """A controller for `mode` on `graph`: "random" (no params), "path" (path_xz [P, 2] m), "goal" (goal_xz [2]),
     "steer" (direction_xz [2], speed_m_s). Optional: speed_m_s (pace, default 1.2 m/s), reach_radius_m (0.5 m),
-    horizon_s (path 3 s, goal 6 s, steer 1.5 s), commit_s (path 0.3 s; goal/steer 0: replan at every node with a
-    choice), beam (goal 64, else 32), min_transition_s (0.5 s: the walker's gap is lowered to it in path/goal/steer
-    mode; None keeps the walker's), pace_weight (2), heading_weight (2), path_cost ("nearest" | "arc" | "time"),
-    turn_radius_m (None: `turning_radius_m(graph.group)`), lookahead_s (path: a heading cost-to-go over this many
-    seconds; 0 off)."""
+    horizon_s (path 3 s, goal 4 s (6 s within 1.5 m of it), steer 1.5 s), commit_s (path 0.2 s; goal/steer 0:
+    replan at every node with a choice), beam (goal 128 (64 near it), path 64, steer 32), min_transition_s (0.5 s:
+    the walker's gap is lowered to it in path/goal/steer mode; None keeps the walker's), pace_weight (2),
+    heading_weight (2), path_cost ("nearest" | "arc" | "time"), turn_radius_m (None: the graph's turning ability,
+    `turning_ability(graph.group)`; a number: one walking turn of that radius at the pace), lookahead_s (path: a
+    heading cost-to-go over this many seconds; 0 off)."""
     return Controller(graph, mode, **params)
 
 
