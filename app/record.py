@@ -26,7 +26,8 @@ CONTROL_ACTIONS = tuple(CONTROL_CHECKS)
 
 EGL_PACKAGES = "libegl1 libgl1"
 SCRIPT_ACTIONS = ("pc", "lin", "ang", "mode", "key", "speed", "restart", "show", "figure",
-                  *CONTROL_ACTIONS)   # goal, path, steer, control, min_transition_s, cleanup (app/control_actions.py)
+                  *CONTROL_ACTIONS)   # goal, path, steer, control, min_transition_s, cleanup, method, momentum_weight
+                                      # (app/control_actions.py)
 # Panels are laid out on a virtual 720-px-high display scaled to the frame, but never below this scale: the 13 px
 # font stays legible (>= 10 px) on small frames such as 640x360, where the panels then take more of the frame.
 MIN_UI_SCALE = 0.8
@@ -69,10 +70,12 @@ def ui_scale_for_height(h: int) -> float:
 
 def load_script(path: str) -> list[dict]:
     """A JSON list of timed actions, each {"frame": N, <action>: value} (or "time_s" instead of "frame")."""
+    from mgcore.base.validate import ValidationError, read_text_file
+
     try:
-        actions = json.loads(Path(path).read_text())
-    except OSError as exc:
-        raise RecordError(f"{path}: {exc.strerror or exc}") from None
+        actions = json.loads(read_text_file(path, "script"))
+    except ValidationError as exc:
+        raise RecordError(str(exc)) from None
     except json.JSONDecodeError as exc:
         raise RecordError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg})") from None
     if not isinstance(actions, list):
@@ -186,8 +189,10 @@ class _FrameSink:
     """PNG frames (encoded by a background thread: zlib releases the GIL, so encoding overlaps the next frame's
     rendering) or one MP4 (imageio-ffmpeg's bundled ffmpeg, its own process). `encode_ms[i]` is frame i's cost."""
 
-    def __init__(self, out: Path, mp4: Path | None, size: tuple[int, int], fps: float, n_frames: int):
+    def __init__(self, out: Path, mp4: Path | None, size: tuple[int, int], fps: float, n_frames: int,
+                 names: tuple[Path, Path | None] | None = None):
         self.out, self.mp4, self.size = out, mp4, size
+        self._names = names or (out, mp4)  # the outputs' own names for messages (out and mp4 are temp places)
         self.encode_ms = [0.0] * n_frames
         self._writer = None
         self._queue = None
@@ -197,7 +202,7 @@ class _FrameSink:
 
             mp4.parent.mkdir(parents=True, exist_ok=True)
             self._writer = imageio_ffmpeg.write_frames(str(mp4), size, fps=fps, codec="libx264", pix_fmt_in="rgb24",
-                                                       quality=7, macro_block_size=2, ffmpeg_log_level="error",
+                                                       quality=7, macro_block_size=2, ffmpeg_log_level="quiet",
                                                        output_params=["-f", "mp4"])   # the temp name ends in .tmp
             self._writer.send(None)
         else:
@@ -216,34 +221,43 @@ class _FrameSink:
             if item is None:
                 return
             index, rgb = item
+            if self._error is not None:
+                continue  # after the first failure (a full disk) nothing more is written: the folder is dropped
             t0 = time.perf_counter()
             try:
-                iio.imwrite(self.out / f"frame_{index:05d}.png", rgb, compress_level=1)
+                # Encoded in memory, written through a file object closed here: a failing write (ENOSPC) raises
+                # once, in this thread, never again from an imageio plugin's __del__ at exit.
+                _write_bytes(self.out / f"frame_{index:05d}.png",
+                             iio.imwrite("<bytes>", rgb, extension=".png", compress_level=1))
             except BaseException as exc:  # noqa: BLE001 - re-raised in the recording thread
                 self._error = exc
             self.encode_ms[index] = (time.perf_counter() - t0) * 1e3
 
     def write(self, index: int, rgb: np.ndarray) -> None:
         if self._error is not None:
-            raise RecordError(f"cannot write frame {index}: {self._error}")
+            raise RecordError(f"{self._names[0]}: cannot write frame {index} ({_reason(self._error)})")
         if self._writer is not None:
             t0 = time.perf_counter()
             try:
                 self._writer.send(np.ascontiguousarray(rgb).tobytes())
             except (OSError, RuntimeError) as exc:   # ffmpeg quit (BrokenPipeError, or imageio-ffmpeg's report)
-                raise RecordError(f"cannot write frame {index} to {self.mp4}: ffmpeg stopped ({exc})") from None
+                raise RecordError(f"{self._names[1]}: cannot write frame {index}: ffmpeg stopped "
+                                  f"({_reason(exc)})") from None
             self.encode_ms[index] = (time.perf_counter() - t0) * 1e3
         else:
             self._queue.put((index, rgb))
 
     def close(self) -> None:
         if self._writer is not None:
-            self._writer.close()
+            try:
+                self._writer.close()  # ffmpeg writes the MP4's index now: a full disk fails here
+            except (OSError, RuntimeError) as exc:
+                raise RecordError(f"{self._names[1]}: cannot write the video ({_disk_reason(exc)})") from None
         else:
             self._queue.put(None)
             self._thread.join()
         if self._error is not None:
-            raise RecordError(f"cannot write the frames: {self._error}")
+            raise RecordError(f"{self._names[0]}: cannot write the frames ({_reason(self._error)})")
 
     def abort(self) -> None:
         """Stop after an error or Ctrl-C: ffmpeg is killed rather than left to finish a file that is thrown away."""
@@ -255,6 +269,24 @@ class _FrameSink:
         else:
             self._queue.put(None)
             self._thread.join()
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+
+
+def _reason(exc: BaseException) -> str:
+    """An OS error's reason in a few words ("No space left on device"), else the error's first line."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+
+
+def _disk_reason(exc: BaseException) -> str:
+    """ffmpeg reports a full disk inside a long log: say it in three words when it is there."""
+    text = str(exc)
+    return "No space left on device" if "No space left" in text else _reason(exc)
 
 
 def check_outputs(out: Path, mp4: Path | None, force: bool = False) -> None:
@@ -316,7 +348,8 @@ def record(opts: RecordOptions, log=print) -> dict:
                      lin=DEFAULT_LIN if opts.lin is None else opts.lin,
                      ang=DEFAULT_ANG if opts.ang is None else opts.ang, seed=opts.seed, show_ui=opts.ui,
                      figure=opts.figure, show_blend_tint=opts.blend_tint,
-                     min_transition_s=opts.min_transition_s, cleanup=opts.cleanup)
+                     min_transition_s=opts.min_transition_s, cleanup=opts.cleanup, method=opts.method,
+                     momentum_weight=opts.momentum_weight)
     motion_fps = float(data.group.fps)
     if opts.fps == 0:   # the clips' own rate
         opts.fps = motion_fps
@@ -348,7 +381,7 @@ def record(opts: RecordOptions, log=print) -> dict:
     outputs = contextlib.ExitStack()
     tmp_out, tmp_mp4 = _open_outputs(outputs, opts.out, opts.mp4)
     try:
-        sink = _FrameSink(tmp_out, tmp_mp4, opts.size, opts.fps, n_frames)
+        sink = _FrameSink(tmp_out, tmp_mp4, opts.size, opts.fps, n_frames, names=(opts.out, opts.mp4))
     except BaseException:
         outputs.__exit__(*sys.exc_info())
         raise
@@ -445,6 +478,7 @@ def record(opts: RecordOptions, log=print) -> dict:
                     "reached": state.control_reached,
                     "path_error_m": path_error if any(np.isfinite(e) for e in path_error) else None,
                     "min_transition_s": state.min_transition_s, "cleanup": state.cleanup,
+                    "method": state.method, "momentum_weight": state.momentum_weight,
                     "message": state.control_message},
         "timings": {
             "render_ms": [round(v, 3) for v in render_ms],
@@ -455,7 +489,7 @@ def record(opts: RecordOptions, log=print) -> dict:
             "render_fps": 1e3 / max(float(np.mean(render_ms)), 1e-9), "renderer": ctx.info["GL_RENDERER"],
         },
     }
-    _commit(outputs, tmp_out / "session.json", result)
+    _commit(outputs, tmp_out / "session.json", result, opts.out)
     scene.release()
     if ui is not None:
         ui.release()
@@ -467,14 +501,20 @@ def record(opts: RecordOptions, log=print) -> dict:
     return result
 
 
-def _commit(outputs: contextlib.ExitStack, session_json: Path, result: dict) -> None:
+def _commit(outputs: contextlib.ExitStack, session_json: Path, result: dict, out: Path | None = None) -> None:
     """Write session.json beside the frames, then move the outputs into place (or remove them on an error)."""
     try:
         atomic_write_json(session_json, result)
-    except BaseException:
+    except BaseException as exc:
         outputs.__exit__(*sys.exc_info())
+        if isinstance(exc, OSError):
+            raise RecordError(f"{out or session_json.parent}: cannot write session.json ({_reason(exc)})") from None
         raise
-    outputs.close()
+    try:
+        outputs.close()
+    except OSError as exc:
+        raise RecordError(f"{out or session_json.parent}: cannot move the recording into place "
+                          f"({_reason(exc)})") from None
 
 
 def _lay_out_panels(state: AppState, session, display_size: tuple[float, float]) -> None:

@@ -1,8 +1,10 @@
 """A walk session: the core walker on the current graph, advanced by wall time, plus what the scene shows of it.
 
 The session owns the mgcore objects (graph, walker) and reacts once per frame to the requests in AppState
-(thresholds, restart, steps). It never computes motion: poses come from `Walker.next_frame()`, graphs from
-the session's mgcore.pipeline, and the average transition distance is the mean D of the walker's transition log.
+(thresholds, restart, steps, the method). It never computes motion: poses come from `Walker.next_frame()` — or, with
+the method "matching", from `mgcore.synthesis.matching.Matcher.next_frame()`, the same interface — graphs from the
+session's mgcore.pipeline, and the average transition distance is the mean D of the walker's transition log (for
+matching: the mean match cost of its jumps).
 """
 
 from __future__ import annotations
@@ -154,6 +156,7 @@ class WalkSession:
         self.builder = GraphBuilder(data, threaded=threaded)
         self.graph = None
         self.walker = None
+        self._features: dict = {}   # matching: feature databases by momentum weight, built once each
         self._fill_data_state()
         self._build_now()
         self.control = ControlDriver(state)
@@ -205,11 +208,15 @@ class WalkSession:
 
     def _new_walker(self) -> None:
         s = self.state
-        from mgcore.synthesis.walk import Walker
-
+        self._method_version = s.method_version
         if self._ahead is not None:
             self._ahead.close()
-        self.walker = Walker(self.graph, seed=s.seed, min_transition_s=s.min_transition_s, cleanup=s.cleanup)
+        if s.method == "matching":
+            self.walker = self._new_matcher()
+        else:
+            from mgcore.synthesis.walk import Walker
+
+            self.walker = Walker(self.graph, seed=s.seed, min_transition_s=s.min_transition_s, cleanup=s.cleanup)
         self._walker_options_version = s.walker_options_version
         self.control.attach(self.walker, self.graph)   # before the first frame: the controller picks its first edge
         self._ahead = WalkAhead(self.walker, self._walk_ahead) if self._walk_ahead > 0 else None
@@ -235,11 +242,35 @@ class WalkSession:
         s.walk_time_s = 0.0
         self._pull()   # the first frame
 
+    def _new_matcher(self):
+        """A motion matcher (mgcore.synthesis.matching) on the group, starting where the character stands (after the
+        first walk): its features for this momentum weight are built once per session."""
+        from mgcore.synthesis.features import FeatureWeights, build_features
+        from mgcore.synthesis.matching import Matcher, MatchOptions
+
+        s = self.state
+        opts = MatchOptions(weights=FeatureWeights(momentum=float(s.momentum_weight)))
+        db = self._features.get(opts.weights)
+        if db is None:   # (a dragged slider asks for many weights: keep the last few)
+            db = build_features(self.group, self.data.momentum, opts.weights)
+            self._features = {**dict(list(self._features.items())[-2:]), opts.weights: db}
+        m = Matcher(self.group, seed=s.seed, momentum=self.data.momentum, options=opts, features=db,
+                    cleanup=s.cleanup)
+        if self.walker is not None and getattr(self, "_n_emitted", 0):   # go on from where the character is
+            h = self._cursor % HISTORY
+            root = self._hist_root[h]
+            from mgcore.synthesis.walk import root_heading
+
+            src = int(self._hist_src[h])
+            heading = float(self._hist_yaw[h] + root_heading(self.group.local_quat[src, 0]))
+            m.place(float(root[0]), float(root[2]), heading)
+        return m
+
     # -- per frame ---------------------------------------------------------------------------------------------
     def update(self, dt_s: float) -> int:
         """React to the state's requests and advance the walk by dt_s of wall time. Returns motion frames stepped."""
         s = self.state
-        if s.restart_request:
+        if s.restart_request or s.method_version != self._method_version:
             s.restart_request = False
             self._new_walker()
         if s.walker_options_version != self._walker_options_version:   # take effect at the walker's next node/frame
@@ -287,6 +318,9 @@ class WalkSession:
         # New goals, paths, directions; then the route, target and error to show.
         with self._walker_lock():
             self.control.update(self._hist_root[self._cursor % HISTORY][[0, 2]])
+        desired = getattr(self.walker, "desired_xz", None)   # matching: its desired trajectory is the route
+        if desired is not None and self.control.controller is not None and s.control_mode != "random":
+            s.route_xz = desired.tolist() if len(desired) >= 2 else None
         self._update_live_state()
         return stepped
 

@@ -123,7 +123,7 @@ def handle_key(state: AppState, key: str) -> None:
 # -- panels ---------------------------------------------------------------------------------------------------------
 def gui_data(state: AppState) -> None:
     if panel("Data", 10, 10, state=state):
-        wrapped_text(f"folder: {state.folder}")
+        wrapped_text(f"folder: {_shown_folder(state.folder)}")
         wrapped_text(f"clips: {len(state.clip_names)}    frames: {state.n_frames}    fps: {state.fps:g}")
         if len(state.group_ids) > 1:
             idx = state.group_ids.index(state.group_id) if state.group_id in state.group_ids else 0
@@ -200,11 +200,15 @@ def gui_live(state: AppState, viewport_w: float) -> None:
             imgui.text("playing the clip")
         wrapped_text(f"transitions taken: {state.n_transitions}    walk time {state.walk_time_s:.1f} s")
         t = state.last_transition
+        matching = state.method == "matching"   # its log's D is the match cost (feature units), lin/ang the jumps
+        unit = "" if matching else " m²"
         if t:
-            wrapped_text(f"last: D {t['D']:.4f} m²  lin {t['lin']:.1f}  ang {t['ang']:.2f}")
+            wrapped_text(f"last: {'cost' if matching else 'D'} {t['D']:.4f}{unit}  lin {t['lin']:.1f}  "
+                         f"ang {t['ang']:.2f}")
         else:
             wrapped_text("last: none yet")
-        wrapped_text(f"average transition distance: {_fmt(state.avg_distance, '.5f')} m²")
+        what = "average match cost" if matching else "average transition distance"
+        wrapped_text(f"{what}: {_fmt(state.avg_distance, '.5f')}{unit}")
         gui_avg_plot(state)
         gui_quality(state)
         imgui.separator()
@@ -356,3 +360,18 @@ def draw_ui(state: AppState, viewport_w: float, viewport_h: float, heatmap=None)
 
 def _fmt(x, spec: str = ".4f") -> str:
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
+
+
+def _shown_folder(folder: str) -> str:
+    """The data folder as the Data panel shows it: the built-in set by name (its absolute place differs from one
+    install to the next, and a README figure must not depend on it), any other folder as given."""
+    from pathlib import Path
+
+    from mgcore.base.resources import default_data_dir
+
+    try:
+        if folder and Path(folder).resolve() == default_data_dir().resolve():
+            return "the built-in clips (assets/clips)"
+    except OSError:
+        pass
+    return folder

@@ -123,6 +123,9 @@ def cache_warner(cache_dir=None):
     root = cache_root(cache_dir)
     problem = None
     try:
+        if root.exists() and not root.is_dir():
+            raise NotADirectoryError(0, f"{'$MG_CACHE_DIR' if not cache_dir else '--cache'} names a file, "
+                                        "not a folder")
         root.mkdir(parents=True, exist_ok=True)
         if not os.access(root, os.W_OK | os.X_OK):
             problem = "permission denied"
@@ -149,9 +152,26 @@ class WarnOnce:
             print(f"{self.prefix}: {msg}", file=sys.stderr)
 
 
+def console(**kwargs):
+    """A rich Console for a command's output whose closed pipe (`mg info DIR | head -1`) raises BrokenPipeError, so
+    that mgcore.cli.main stops quietly with exit 0 as for every other output form (rich's own default exits 1)."""
+    from rich.console import Console
+
+    class _PipeConsole(Console):
+        def on_broken_pipe(self) -> None:
+            self.quiet = True
+            raise BrokenPipeError
+
+    return _PipeConsole(**kwargs)
+
+
 def print_json(obj) -> None:
-    json.dump(obj, sys.stdout, indent=2, allow_nan=False, default=_json_default)
-    sys.stdout.write("\n")
+    """`obj` as strict JSON (NaN and ±inf as null, mgcore.base.atomic.json_safe), serialised completely before the
+    first byte is printed: never half a document."""
+    from mgcore.base.atomic import json_safe
+
+    text = json.dumps(json_safe(obj), indent=2, allow_nan=False, default=_json_default)
+    sys.stdout.write(text + "\n")
 
 
 def _json_default(obj):

@@ -68,6 +68,9 @@ def collect(args: argparse.Namespace) -> dict:
                 "height_m": round(stature if stature is not None else float(g.height_m[c]), 4),
                 "joint_extent_m": round(float(g.height_m[c]), 4),
                 "skeleton": int(g.skeleton_set[c]),
+                # The joint the motion is rooted at; a static top joint of the file above it is folded into it
+                "root_joint": g.skeleton.names[0],
+                "static_top_joint": g.clip_static_top[c],
                 "root_scale": round(float(g.root_scale[c]), 6),
                 "mean_speed_m_s": round(float(speed[c]), 4),
                 "mean_linear_momentum": round(float(p_norm[sl].mean()), 4),
@@ -125,12 +128,13 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(info)
         return 0 if info["clips"] else 2
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    from mgcore.cli.common import console as console_
+
+    console = console_()
     if not console.is_terminal:
-        console = Console(width=200)  # piped output: don't truncate columns to 80 characters
+        console = console_(width=200)  # piped output: don't truncate columns to 80 characters
     t = Table(title=f"clips in {info['root']}", title_justify="left")
     for col in ("clip", "group", "frames", "trimmed", "fps (native)", "s", "m/unit", "height m", "speed m/s",
                 "|p| kg·m/s", "|L| kg·m²/s"):

@@ -175,11 +175,18 @@ def add_session_args(p: argparse.ArgumentParser) -> None:
 
 def add_control_args(p) -> None:
     """--min-transition-s and --no-cleanup: the walker's options, shared by `mg record` and `mg view` (as `mg walk`
-    names them; --min-transition, the sweep's name, works too)."""
+    names them; --min-transition, the sweep's name, works too); --method and --momentum-weight."""
     p.add_argument("--min-transition-s", "--min-transition", dest="min_transition", type=float, default=1.0,
                    metavar="S",
                    help="minimum time between transitions, s (default 1.0; 0: a transition at any node)")
     p.add_argument("--no-cleanup", action="store_true", help="turn the footskate cleanup off (to compare)")
+    p.add_argument("--method", choices=("graph", "matching"), default="graph",
+                   help="what makes the frames: graph (the motion-graph walker, default) or matching (motion "
+                   "matching, mgcore.synthesis.matching); switchable in the Control panel and by a script's "
+                   "{\"method\": ...} action")
+    p.add_argument("--momentum-weight", type=float, default=0.25, metavar="W",
+                   help="matching: weight of the momentum features (default 0.25, chosen in docs/matching.md; 0: "
+                   "classic matching)")
 
 
 GROUPS: dict[str, Callable[[argparse.ArgumentParser], None]] = {

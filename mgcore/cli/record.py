@@ -30,7 +30,7 @@ def register(sub) -> None:
                    help='timed actions, e.g. [{"frame": 60, "pc": 0.02}, {"frame": 90, "mode": "hybrid"}]; '
                    'actions: pc, lin, ang, mode, key, speed, restart, show, figure; control: goal [x, z], path '
                    '[[x, z], ...], steer [dx, dz] (or {"direction": [dx, dz], "speed_m_s": v}), control '
-                   '(random|path|goal|steer), min_transition_s, cleanup')
+                   '(random|path|goal|steer), min_transition_s, cleanup, method (graph|matching), momentum_weight')
 
 
 def check_control_args(args) -> None:
@@ -38,6 +38,9 @@ def check_control_args(args) -> None:
     from mgcore.base.validate import check_number
 
     check_number(args.min_transition, "--min-transition-s", lo=0.0, hi=MIN_TRANSITION_RANGE[1], unit="s")
+    from app.state import MOMENTUM_WEIGHT_RANGE
+
+    check_number(args.momentum_weight, "--momentum-weight", lo=0.0, hi=MOMENTUM_WEIGHT_RANGE[1])
 
 
 def session_fields(args: argparse.Namespace) -> dict:
@@ -49,7 +52,8 @@ def session_fields(args: argparse.Namespace) -> dict:
             "use_cache": not args.no_cache, "cache_dir": args.cache, "window": args.window, "weights": args.weights,
             "figure": args.figure, "blend_tint": args.blend_tint, "min_transition_s": args.min_transition,
             "cleanup": not args.no_cleanup, "trim": args.trim, "root_offset": args.root_offset,
-            "group_by": args.group_by, "filter_hz": args.filter_hz}
+            "group_by": args.group_by, "filter_hz": args.filter_hz, "method": args.method,
+            "momentum_weight": args.momentum_weight}
 
 
 def run(args: argparse.Namespace) -> int:

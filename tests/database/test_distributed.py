@@ -189,8 +189,13 @@ def test_threads_per_task_share_a_hosts_cores(client):
 
 
 def test_parse_scheduler():
-    assert parse_scheduler("local:3") == ("local", 3)
+    import os
+
+    cores = os.cpu_count() or 1
+    assert parse_scheduler(f"local:{cores}") == ("local", cores)
     assert parse_scheduler("tcp://10.0.0.5:8786") == ("address", "tcp://10.0.0.5:8786")
+    with pytest.raises(SchedulerError, match=rf"1 <= N <= {cores} .*this machine has {cores} cores"):
+        parse_scheduler("local:1000")  # issue 24: bounded by the cores, not 1000 processes
     for bad in ("local", "local:0", "local:x", "10.0.0.5:8786"):
         with pytest.raises(SchedulerError, match="--scheduler"):
             parse_scheduler(bad)
@@ -308,3 +313,43 @@ def test_lost_inputs_are_sent_again(client, inputs, forces, reference, monkeypat
                                         **forces)
     assert len(calls) == 2
     assert_same_candidates(reference, got)
+
+
+def test_ctrl_c_stops_a_local_cluster_build_promptly_with_its_workers(shared_bvh, tmp_path):
+    """Issue 24: Ctrl-C (SIGINT to the terminal's process group) during `mg build --scheduler local:2` ends it and
+    its worker processes within seconds, leaving no half-written cache entry."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "mgcore.cli", "build", str(shared_bvh / "cmu131"), "--fps", "0", "--window", "10",
+           "--scheduler", "local:2", "--cache", str(tmp_path / "cache")]
+    proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(10.0)  # the cluster is up and the tiles are running (the whole build takes ~25 s on 2 cores)
+    os.killpg(proc.pid, signal.SIGINT)
+    t0 = time.perf_counter()
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("mg build was still running 20 s after Ctrl-C")
+    stopped_s = time.perf_counter() - t0
+    err = proc.stderr.read()
+    if proc.returncode == 0:
+        pytest.skip("the build finished before the interrupt (a fast machine)")
+    # The client says one line; a worker process caught by the terminal's Ctrl-C while it imports may print
+    # Python's own KeyboardInterrupt traceback beside it (its stderr is its own)
+    assert proc.returncode == 130 and "mg build: interrupted" in err.splitlines(), err
+    assert stopped_s < 10.0
+    import shutil
+
+    if shutil.which("pgrep"):  # the workers notice their client is gone and exit; within seconds, never lingering
+        for _ in range(40):
+            left = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True).stdout.split()
+            if not left:
+                break
+            time.sleep(0.25)
+        assert left == [], f"worker processes still running 10 s after the client stopped: {left}"
+    assert not list((tmp_path / "cache").glob("db-*.json"))
