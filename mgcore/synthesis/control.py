@@ -907,10 +907,11 @@ class Controller:
         if p.shape[0] < 2:
             raise ValueError("path_xz has zero length")
         self._user_path = p
-        r = self.turn_radius_m if self.turn_radius_m is not None else self.tables().turn_radius_m
+        tab = self.tables() if self._graph is not None else None  # none: a synthesizer without a graph
+        r = self.turn_radius_m if self.turn_radius_m is not None else tab.turn_radius_m
         self._path = round_corners(p, r)
         self.mode, self._cum = "path", polyline_arclength(self._path)
-        self._tcum = pace_profile(self._path, self._cum, self._ability(self.tables()), self.speed_m_s)
+        self._tcum = pace_profile(self._path, self._cum, self._ability(tab), self.speed_m_s)
         self._s_track = 0.0
         self.reached = False
         self._new_target()
@@ -1090,11 +1091,12 @@ class Controller:
         e = int(self._plan[self._plan_pos])
         return e if np.any(allowed == e) else -1
 
-    def _ability(self, tab: EdgeTables) -> TurningAbility:
-        """The graph's turning ability; with `turn_radius_m` given, one walking turn of that radius at the pace."""
-        if self.turn_radius_m is None and tab.ability is not None:
+    def _ability(self, tab: EdgeTables | None) -> TurningAbility:
+        """The graph's turning ability; with `turn_radius_m` given (or no graph), one walking turn of that radius at
+        the pace."""
+        if self.turn_radius_m is None and tab is not None and tab.ability is not None:
             return tab.ability
-        r = self.turn_radius_m if self.turn_radius_m is not None else tab.turn_radius_m
+        r = self.turn_radius_m if self.turn_radius_m is not None else (tab.turn_radius_m if tab is not None else 5.0)
         v = max(self.speed_m_s, 0.5)
         return TurningAbility(np.array([v]), np.array([v / max(r, 0.1)]), 0.0, float(r))
 

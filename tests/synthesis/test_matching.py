@@ -147,7 +147,10 @@ def test_inertialization_leaves_no_root_or_pose_jump(data, request):
     assert np.all(np.linalg.norm(np.diff(Matcher(group, seed=3).take(600).root_pos_m, axis=0), axis=1) < 0.2)
     cut = Matcher(group, seed=3, options=MatchOptions(halflife_s=1e-3))
     root_cut, pose_cut = _jumps(cut, cut.take(60 * FPS))
-    assert np.median(root_cut) > p99_root and np.median(pose_cut) > 1.5 * p99_pose
+    # without it the jumps are several times larger (issue 25's turning clips raised the built-in set's own p99
+    # root |Δv| to 0.33 m/s per frame, so the cut walk is compared with the inertialized one, not the source's p99)
+    assert np.median(root_cut) > 2.0 * np.median(root) and np.median(pose_cut) > 2.0 * np.median(pose)
+    assert np.percentile(root_cut, 90) > p99_root
 
 
 def _turn_times(group, angle_deg: float, seeds=range(4)) -> list[float]:
