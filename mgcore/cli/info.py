@@ -24,6 +24,7 @@ def collect(args: argparse.Namespace) -> dict:
 
     from mgcore.physics.body import GRAVITY_M_S2, body_table, build_body, estimate_stature_m
     from mgcore.physics.plausibility import check_clips
+    from mgcore.physics.turning import turn_stats
 
     pipe = load(args, quiet=True, allow_empty=True)
     result = pipe.result
@@ -47,6 +48,7 @@ def collect(args: argparse.Namespace) -> dict:
         p_norm = np.linalg.norm(mom.linear, axis=1)
         l_norm = np.linalg.norm(mom.angular, axis=1)
         body_weight_n = body.total_mass_kg * -GRAVITY_M_S2[1]
+        turning = turn_stats(g, mom)  # facing rate, speed, lean and momenta while turning; step time
         for c in range(g.n_clips):
             sl = g.clip_slice(c)
             stature = statures[int(g.skeleton_set[c])]
@@ -78,6 +80,7 @@ def collect(args: argparse.Namespace) -> dict:
                 "peak_vertical_grf_body_weights": round(float(mom.grf_n[sl, 1].max() / body_weight_n), 4),
                 "min_vertical_grf_body_weights": round(float(mom.grf_n[sl, 1].min() / body_weight_n), 4),
                 "filter_cutoff_hz": round(float(g.filter_cutoff_hz[c]), 4),  # 0: derivatives of the raw capture
+                "turning": turning[c],
             })
         joints = [n for n, end in zip(g.skeleton.names, g.skeleton.is_end_site) if not end]
         groups.append({"id": g.id, "joints": joints, "clips": list(g.clip_names), "frames": g.n_frames,

@@ -20,25 +20,32 @@ between transitions: `since < min_frames` plays on along the clip). The search i
 bucket per frame count, and at each count the `beam` cheapest (one per graph node) are extended; a walk that already
 costs more than the best complete one is pruned (costs are sums of non-negative terms). Cost per played frame over a
 horizon of `horizon_s` (frames beyond it not counted), plus a cost-to-go at the horizon:
-- path: the polyline's corners are first rounded to the tightest turn the clips make (`turning_radius_m`,
+The graph's turning ability (issue 25) is `turning_ability(group)`: per speed bin, the fastest sustained facing rate
+its clips make (95th percentile over 1 s windows), turning on the spot included; not a single radius.
+- path: the polyline's corners are first rounded to the tightest walking turn (`TurningAbility.corner_radius_m`,
   `round_corners`), then per frame the squared distance to the path (`path_cost="nearest"`: its nearest point,
-  progress tracked forward; "arc": Kovar's point at equal arc length; "time": a point moving at the pace), plus
-  `pace_weight`·lag², lag = how far the progress falls behind min(L, s₀ + v·t), so that standing still is not a
-  solution (v = `speed_m_s`);
+  progress tracked forward; "arc": Kovar's point at equal arc length; "time": a point moving at the reference pace),
+  plus `pace_weight`·lag², lag = how far the progress falls behind the reference pace: v = `speed_m_s` on the
+  straights, slowing through each corner to the fastest speed whose turn rate makes it (`pace_profile`, 1 m/s²),
+  so that standing still is not a solution and slowing down for a sharp corner is not penalised;
 - goal: per frame the distance d (m) to the goal, i.e. the time-integrated distance, so that getting there soon
-  and staying there are both cheap; beyond 2 reach radii (1 m) plus `GOAL_TURN_WEIGHT`·(L − d), L the length of
-  the shortest turn-then-straight way there (`_dubins_to_point`, heading interpolated along the edge), so that
-  standing 1.5 m beside a goal that lies inside the turning circle is not cheap; at the horizon the integral over
-  the rest of the way at the pace v, L²/2v·fps. Once there the cheapest walks stay close: the tightest loops the
-  graph has, or standing (an idle clip) where the graph reaches one. Horizon 6 s, beam 64: long enough to see a
-  way into such a loop. bench/goal_hold.py (games105, walker gap 1 s, cleanup on, 36 goals 4.1–4.2 m away, 10 s):
-  all 36 come within 1 m, none leaves 1 m again, all end within 1 m; the earlier cost (a Dubins route, squared
-  distance near the goal, 3 s) left 4 of the first 18 > 1 m. The 0.5 s gap below matters: at 1 s, 6 of 18;
+  and staying there are both cheap, plus GOAL_OUTSIDE_M per frame outside the reach radius (the time until it is
+  reached); beyond 2 reach radii (1 m), per edge, `GOAL_TURN_WEIGHT`·(v·T − d) for its frames, T the least time
+  there by the turning ability (`time_to_points`: turn on the spot, stop and start included, or walk a turn at any
+  of the ability's speeds, then straight on at the pace; read from a table per graph and pace, `time_table`,
+  `_time_lookup`), so that standing beside a goal that lies inside a turning circle, or walking away from one
+  behind, is not cheap; at the horizon the integral over the rest of the way, (v·T)²/2v·fps, + GOAL_OUTSIDE_M per
+  frame of T. Once there the cheapest walks stay close: the tightest loops the graph has, or standing where the
+  graph reaches it. Horizon 4 s, beam GOAL_BEAM (128); within GOAL_HOLD_NEAR_M (1.5 m) of the goal 6 s and beam 64,
+  long enough to see a way into such a loop. bench/goal_hold.py (games105, walker gap 1 s, cleanup on, 36 goals
+  4.1–4.2 m away, 10 s): all 36 come within 1 m, none leaves 1 m again, all end within 1 m (before issue 25; the
+  hold test in tests/synthesis/test_control.py still passes). The 0.5 s gap below matters: at 1 s, 6 of 18;
 - steer: heading error `heading_weight`·(1 − cos) + the speed error, per frame; at the horizon the turn still owed at
   the clips' fastest turn rate (`_turn_owed`), so that standing facing away is not the cheapest answer.
 Facing = root heading + the group's facing offset (`facing_offset`). The best complete walk is the plan; its first
-`commit_s` seconds are played before replanning (path), or it is replanned at every node with a choice (goal, steer:
-`commit_s = 0`). A node where the walker is not where the plan expected, or a new target, replans.
+`commit_s` seconds are played before replanning (path: PATH_COMMIT_S, 0.2 s, beam PATH_BEAM, 64), or it is
+replanned at every node with a choice (goal, steer: `commit_s = 0`). A node where the walker is not where the plan
+expected, or a new target, replans.
 
 Minimum time between transitions
 --------------------------------
@@ -67,11 +74,18 @@ from mgcore.synthesis.walk import Walker, WalkFrames, blend_weights, root_headin
 MODES = ("random", "path", "goal", "steer")
 PATH_COSTS = ("nearest", "arc", "time")
 _MODE_CODE = {"path": 0, "goal": 1, "steer": 2}
-_HORIZON_S = {"path": 3.0, "goal": 6.0, "steer": 1.5}
+_HORIZON_S = {"path": 3.0, "goal": 4.0, "steer": 1.5}
 DEFAULT_SPEED_M_S = 1.2
 DEFAULT_REACH_RADIUS_M = 0.5
 DEFAULT_MIN_TRANSITION_S = 0.5  # controlled modes: see "Minimum time between transitions"
 GOAL_TURN_WEIGHT = 0.35  # goal mode, outside 2 reach radii: the share of the turn-then-straight detour in the cost
+GOAL_BEAM = 128  # goal mode's beam (4 s horizon): bench/control.py, issue 25
+GOAL_HOLD_NEAR_M, GOAL_HOLD_HORIZON_S, GOAL_HOLD_BEAM = 1.5, 6.0, 64  # within this of the goal: hold it
+PATH_BEAM = 64  # path mode's beam (3 s horizon), and its plan is played for PATH_COMMIT_S before replanning
+PATH_COMMIT_S = 0.2
+GOAL_OUTSIDE_M = 2.0  # goal mode: the cost of a frame outside the reach radius, on top of its distance (m)
+GOAL_TABLE_AT = 7  # goal mode's parameters: where the time-to-point table (time_table) starts
+GOAL_TABLE = (12.0, 121, 61)  # its reach (m), distance and bearing samples (0.1 m, 3°)
 
 
 def _rot(h: np.ndarray, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -126,6 +140,7 @@ class EdgeTables:
     facing: float
     fps: float
     turn_radius_m: float
+    ability: TurningAbility | None = None
 
     @classmethod
     def from_graph(cls, graph, facing: float | None = None) -> EdgeTables:
@@ -187,14 +202,70 @@ class EdgeTables:
         sx, sz = _rot(-h0[e_all], px - rx0[e_all], pz - rz0[e_all])
         ptr, order = graph.out_edges()
         nf = np.asarray(graph.node_frame, np.int64)
+        ability = turning_ability(grp)
         return cls(graph=graph, ptr=np.asarray(ptr, np.int64), order=np.asarray(order, np.int64), dst=dst,
                    kind=kind, frames=frames, dx=dx, dz=dz, dh=dh, samp_ptr=samp_ptr, samp_x=sx, samp_z=sz,
                    seg_out=np.asarray(graph.segment_out_edge(), np.int64), node_x=root[nf, 0], node_z=root[nf, 2],
                    node_h=heading[nf], facing=facing_offset(grp) if facing is None else float(facing),
-                   fps=float(grp.fps), turn_radius_m=turning_radius_m(grp))
+                   fps=float(grp.fps), turn_radius_m=ability.corner_radius_m, ability=ability)
 
 
 # ---- polyline helpers -----------------------------------------------------------------------------------------
+
+ABILITY_SPEED_EDGES_M_S = (0.0, 0.25, 0.6, 0.9, 1.2, 1.6, 2.2, np.inf)
+ABILITY_WINDOW_S = 1.0      # a whole stride: the pelvis's yaw with each step cancels out
+ABILITY_PERCENTILE = 95.0
+STOP_START_S = 1.0          # what stopping and starting again add to a turn on the spot (s)
+
+
+@dataclass(frozen=True)
+class TurningAbility:
+    """How fast the clips can turn at each speed (mgcore.synthesis.control.turning_ability): per speed bin with
+    frames, its median speed `speed_m_s [K]` and the `ABILITY_PERCENTILE` of |facing rate| `rate_rad_s [K]` over
+    ABILITY_WINDOW_S windows; the first bin (below 0.25 m/s) is turning on the spot (`in_place_rad_s`, 0 when the
+    clips never turn standing). `corner_radius_m`: the tightest walking turn (speed / rate over the bins from
+    0.5 m/s), 5 m when no clip turns; clamped to [0.2, 5]."""
+
+    speed_m_s: np.ndarray
+    rate_rad_s: np.ndarray
+    in_place_rad_s: float
+    corner_radius_m: float
+
+
+def turning_ability(group, min_frames: int = 10) -> TurningAbility:
+    """The clips' turning ability per speed (see TurningAbility): facing rate and root speed over windows of
+    ABILITY_WINDOW_S within each clip, binned by speed (ABILITY_SPEED_EDGES_M_S)."""
+    root = np.asarray(group.root_pos_m, dtype=np.float64)
+    heading = root_heading(np.asarray(group.local_quat)[:, 0])
+    fps = float(group.fps)
+    w = max(1, int(round(0.5 * ABILITY_WINDOW_S * fps)))
+    rates, speeds = [], []
+    for s, e in np.asarray(group.clip_ranges).tolist():  # per clip: no differences across clips
+        if e - s <= 2 * w:
+            continue
+        h = np.unwrap(heading[s:e])
+        rates.append(np.abs(h[2 * w:] - h[:-2 * w]) / (2 * w / fps))
+        speeds.append(np.linalg.norm(root[s + 2 * w:e, [0, 2]] - root[s:e - 2 * w, [0, 2]], axis=1) / (2 * w / fps))
+    rate = np.concatenate(rates) if rates else np.zeros(0)
+    speed = np.concatenate(speeds) if speeds else np.zeros(0)
+    edges = np.asarray(ABILITY_SPEED_EDGES_M_S)
+    bin_v, bin_r = [], []
+    in_place = 0.0
+    for k in range(edges.shape[0] - 1):  # a few speed bins
+        m = (speed >= edges[k]) & (speed < edges[k + 1])
+        if m.sum() < min_frames:
+            continue
+        r = float(np.percentile(rate[m], ABILITY_PERCENTILE))
+        if k == 0:
+            in_place = r if r > 0.5 else 0.0  # standing clips sway a little; turning on the spot is faster
+            continue
+        bin_v.append(float(np.median(speed[m])))
+        bin_r.append(r)
+    v_arr, r_arr = np.asarray(bin_v), np.asarray(bin_r)
+    ok = (v_arr >= 0.5) & (r_arr > 0.05)
+    corner = float(np.clip((v_arr[ok] / r_arr[ok]).min(), 0.2, 5.0)) if ok.any() else 5.0
+    return TurningAbility(speed_m_s=v_arr, rate_rad_s=r_arr, in_place_rad_s=in_place, corner_radius_m=corner)
+
 
 def turning_radius_m(group, min_speed_m_s: float = 0.5, percentile: float = 25.0) -> float:
     """The tightest turn the clips make, as a radius (m): the `percentile` of speed / |yaw rate| over the frames
@@ -240,6 +311,7 @@ def dubins_path_xz(x: float, z: float, facing_h: float, goal_xz, radius_m: float
         sense = 1.0 if a[0] * f[1] - a[1] * f[0] > 0 else -1.0
         ang_t = np.arctan2(q[1], q[0]) - sense * np.arccos(r / dd)
         phi = float(np.remainder((ang_t - np.arctan2(a[1], a[0])) * sense, 2.0 * np.pi))
+        phi = 0.0 if phi > 2.0 * np.pi - 1e-9 else phi  # facing the goal already: no turn, not a whole one
         length = r * phi + np.sqrt(dd * dd - r * r)
         if best is None or length < best[0]:
             best = (length, c, a, sense, phi)
@@ -292,6 +364,43 @@ def round_corners(path_xz: np.ndarray, radius_m: float, step_m: float = 0.25) ->
     q = np.asarray(out)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(q, axis=0), axis=1) > 1e-9])
     return q[keep]
+
+
+PATH_ACCEL_M_S2 = 1.0  # the reference pace slows down into corners and speeds up out of them at most this fast
+PATH_TCUM_AT = 7  # path mode's parameters: where the reference time at each path point starts
+
+
+def pace_profile(path_xz: np.ndarray, cum: np.ndarray, ability: TurningAbility, pace_m_s: float) -> np.ndarray:
+    """`[P]` the time (s) at which a walker keeping to the pace where the path is straight, and slowing to the
+    fastest speed at which the graph can turn as tightly as the path (TurningAbility: speed × curvature ≤ that
+    speed's rate) where it bends, passes each point (with PATH_ACCEL_M_S2 to slow down and speed up)."""
+    p = np.asarray(path_xz, np.float64)
+    n = p.shape[0]
+    v = np.full(n, float(pace_m_s))
+    if n >= 3:
+        seg = np.diff(p, axis=0)
+        ln = np.maximum(np.linalg.norm(seg, axis=1), 1e-9)
+        u = seg / ln[:, None]
+        turn = np.arccos(np.clip((u[:-1] * u[1:]).sum(axis=1), -1.0, 1.0))
+        kappa = turn / (0.5 * (ln[:-1] + ln[1:]))  # [P-2] at the inner points
+        sp, rt = ability.speed_m_s, ability.rate_rad_s
+        ok_bins = (sp <= pace_m_s) & (rt > 0.0)
+        sp, rt = sp[ok_bins], rt[ok_bins]
+        # where no speed turns that tightly: the speed that turns tightest
+        v_tight = float(sp[np.argmin(sp / rt)]) if sp.shape[0] else float(pace_m_s)
+        # per point: the fastest bin that turns this tightly (a handful of bins; vectorised over points), with 10 %
+        # to spare (the corners are rounded to the tightest radius itself)
+        fits = sp[None, :] * kappa[:, None] <= 1.1 * rt[None, :]
+        best = np.where(fits, sp[None, :], 0.0).max(axis=1) if sp.shape[0] else np.full(n - 2, pace_m_s)
+        v[1:-1] = np.minimum(v[1:-1], np.where(best > 0.0, best, v_tight))
+        v[1:-1] = np.where(kappa > 1e-3, v[1:-1], pace_m_s)
+        a2 = 2.0 * PATH_ACCEL_M_S2 * ln
+        for i in range(n - 2, -1, -1):  # slow down in time for a corner (a pass over the points)
+            v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + a2[i]))
+        for i in range(1, n):  # and speed up out of it
+            v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + a2[i - 1]))
+    ds = np.diff(cum)
+    return np.concatenate([[0.0], np.cumsum(ds / np.maximum(0.5 * (v[1:] + v[:-1]), 0.05))])
 
 
 def polyline_arclength(path_xz: np.ndarray) -> np.ndarray:
@@ -390,26 +499,26 @@ def _frame_cost(mode, wx, wz, arc, step, sig, tq, prm, poly_x, poly_z, poly_cum,
     frame, time tq (s), and the progress `sig` (m along the path) it reaches: (cost, new sig)."""
     v = prm[0]
     if mode == 0:  # path: the error + the lag behind the pace
-        s0, total, w_pace, arc_cost = prm[1], prm[2], prm[3], prm[4]
+        s0, w_pace, arc_cost = prm[1], prm[3], prm[4]
         if arc_cost == 1.0:  # Kovar: the target point at equal arc length
             sig = s0 + arc
             tx, tz = _poly_at(sig, poly_x, poly_z, poly_cum)
             e = (wx - tx) ** 2 + (wz - tz) ** 2
-        elif arc_cost == 2.0:  # a target point moving along the path at the pace
-            tx, tz = _poly_at(min(total, s0 + v * tq), poly_x, poly_z, poly_cum)
+        # where the pace would be by now: at the pace on straights, slower through the corners (pace_profile)
+        s_ref = np.interp(prm[6] + tq, prm[PATH_TCUM_AT:], poly_cum)
+        if arc_cost == 2.0:  # a target point moving along the path at that pace
+            tx, tz = _poly_at(s_ref, poly_x, poly_z, poly_cum)
             return (wx - tx) ** 2 + (wz - tz) ** 2, sig
         else:  # the nearest point of the path, progress tracked forward
             sig, e = _project_window(wx, wz, sig, poly_x, poly_z, poly_cum)
-        lag = min(total, s0 + v * tq) - sig
+        lag = s_ref - sig
         if lag > 0.0:
             e += w_pace * lag * lag
         return e, sig
-    if mode == 1:  # goal: the distance to it (summed: the time-integrated distance), plus, outside the hold
-        # radius, a share of the detour the turn there takes (a goal inside the turning circle is not near)
+    if mode == 1:  # goal: the distance to it (summed: the time-integrated distance), plus a constant per frame
+        # outside the reach radius (the time until it is reached); the detour is per edge
         d = math.sqrt((wx - prm[1]) ** 2 + (wz - prm[2]) ** 2)
-        if d > prm[5] and prm[3] > 0.0:
-            return d + prm[3] * (_dubins_to_point(wx, wz, facing_h, prm[1], prm[2], prm[6]) - d), sig
-        return d, sig
+        return (d + prm[6] if d > prm[4] else d), sig
     # steer: face along d and move at the speed asked for
     ux, uz, w_head = prm[3], prm[4], prm[5]
     e = ((step * prm[7] - v) / max(v, 0.3)) ** 2
@@ -418,29 +527,88 @@ def _frame_cost(mode, wx, wz, arc, step, sig, tq, prm, poly_x, poly_z, poly_cum,
     return e, sig
 
 
-@nb.njit(cache=True, error_model="numpy")
-def _dubins_to_point(x, z, facing_h, gx, gz, r):  # pragma: no cover - numba
-    """Length (m) of the shortest path from (x, z) heading `facing_h` to the point (gx, gz) for a walker that turns
-    on circles of radius ≥ r: turn on the circle on the goal's side until facing the goal, then straight on."""
-    fx, fz = math.sin(facing_h), math.cos(facing_h)
-    best = np.inf
-    for side in (-1.0, 1.0):
-        nx, nz = side * fz, -side * fx  # a unit normal of the heading
-        cx, cz = x + r * nx, z + r * nz
+def _dubins_parts_np(gx: np.ndarray, gz: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """(turn angle [N], straight length [N]) of the shortest turn-then-straight way (as `_dubins_to_point`) from the
+    origin facing +z to each point (gx, gz), turning on circles of radius r; a point inside both circles: half a
+    turn and the distance."""
+    best = np.full(gx.shape, np.inf)
+    phi_b = np.full(gx.shape, np.pi)
+    st_b = np.hypot(gx, gz)
+    for side in (-1.0, 1.0):  # the two turning circles
+        cx, cz = side * r, 0.0  # centre: origin + r·n, n = side·(fz, −fx) = side·(1, 0) facing +z
         qx, qz = gx - cx, gz - cz
-        dd = math.sqrt(qx * qx + qz * qz)
-        if dd < r:
+        dd = np.hypot(qx, qz)
+        ok = dd >= r
+        ax, az = -side * r, 0.0  # centre → walker
+        sense = 1.0 if ax * 1.0 - az * 0.0 > 0.0 else -1.0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ang_t = np.arctan2(qz, qx) - sense * np.arccos(np.clip(r / np.maximum(dd, 1e-12), -1.0, 1.0))
+        phi = np.remainder((ang_t - np.arctan2(az, ax)) * sense, 2.0 * np.pi)
+        phi = np.where(phi > 2.0 * np.pi - 1e-9, 0.0, phi)  # facing the goal already: no turn, not a whole one
+        st = np.sqrt(np.maximum(dd * dd - r * r, 0.0))
+        better = ok & (r * phi + st < best)
+        best = np.where(better, r * phi + st, best)
+        phi_b = np.where(better, phi, phi_b)
+        st_b = np.where(better, st, st_b)
+    return phi_b, st_b
+
+
+def time_to_points(gx: np.ndarray, gz: np.ndarray, pace_m_s: float, ability: TurningAbility,
+                   max_speed_m_s: float = np.inf) -> np.ndarray:
+    """The least time (s) `[N]` to reach each point (gx, gz) from the origin facing +z at the pace, by the graph's
+    turning ability: turn on the spot (stop, turn, start: STOP_START_S + angle / in-place rate) then walk straight,
+    or turn walking at one of the ability's speeds up to `max_speed_m_s` (angle / its rate, on its radius) then
+    walk straight; the fastest of these (straight on at the pace when no ability is known)."""
+    v = max(float(pace_m_s), 0.1)
+    gx, gz = np.asarray(gx, np.float64), np.asarray(gz, np.float64)
+    d = np.hypot(gx, gz)
+    best = np.full(d.shape, np.inf)
+    if ability.in_place_rad_s > 0.0:
+        bearing = np.abs(np.arctan2(gx, gz))
+        best = STOP_START_S + bearing / ability.in_place_rad_s + d / v
+    for vk, wk in zip(ability.speed_m_s.tolist(), ability.rate_rad_s.tolist(), strict=True):  # a few speed bins
+        if vk < ABILITY_SPEED_EDGES_M_S[1] or wk <= 0.05 or vk > max_speed_m_s:
             continue
-        ax, az = -r * nx, -r * nz  # centre → walker
-        sense = 1.0 if ax * fz - az * fx > 0.0 else -1.0  # the direction the walker goes round the circle
-        beta = math.acos(r / dd)
-        ang_t = math.atan2(qz, qx) - sense * beta  # centre → tangent point
-        phi = (ang_t - math.atan2(az, ax)) * sense
-        phi = phi - 2.0 * math.pi * math.floor(phi / (2.0 * math.pi))
-        best = min(best, r * phi + math.sqrt(dd * dd - r * r))
-    if best == np.inf:  # the goal is inside both turning circles: go round
-        best = math.sqrt((gx - x) ** 2 + (gz - z) ** 2) + math.pi * r
-    return best
+        phi, st = _dubins_parts_np(gx, gz, vk / wk)
+        best = np.minimum(best, phi / wk + st / v)
+    best = np.where(np.isfinite(best), best, d / v)
+    return np.where(d < 1e-9, 0.0, best)
+
+
+def time_table(pace_m_s: float, ability: TurningAbility, d_max: float, nd: int, na: int,
+               max_speed_m_s: float = np.inf) -> np.ndarray:
+    """`[nd·na]` time_to_points to the points at distance d_max·i/(nd − 1) and bearing π·j/(na − 1) (either side:
+    the ability is the same both ways), row-major in (i, j): what `_time_lookup` reads."""
+    dist = d_max * np.arange(nd) / (nd - 1)
+    bearing = np.pi * np.arange(na) / (na - 1)
+    gx = dist[:, None] * np.sin(bearing)[None, :]
+    gz = dist[:, None] * np.cos(bearing)[None, :]
+    return time_to_points(gx, gz, pace_m_s, ability, max_speed_m_s).reshape(-1)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _time_lookup(x, z, facing_h, gx, gz, v, prm, off):  # pragma: no cover - numba
+    """The least time to (gx, gz) from the table (time_table) packed in prm[off:] as [d_max, nd, na, table...]:
+    bilinear in distance and |bearing| from (x, z) facing `facing_h`; beyond d_max, the rest at the pace."""
+    d_max, nd, na = prm[off], int(prm[off + 1]), int(prm[off + 2])
+    rx, rz = gx - x, gz - z
+    d = math.sqrt(rx * rx + rz * rz)
+    fx, fz = math.sin(facing_h), math.cos(facing_h)
+    a = abs(math.atan2(fx * rz - fz * rx, fx * rx + fz * rz))
+    extra = 0.0
+    if d > d_max:
+        extra = (d - d_max) / max(v, 0.1)
+        d = d_max
+    fi = d / d_max * (nd - 1)
+    i = min(int(fi), nd - 2)
+    ti = fi - i
+    fj = a / math.pi * (na - 1)
+    j = min(int(fj), na - 2)
+    tj = fj - j
+    b = off + 3 + i * na + j
+    t0 = prm[b] + tj * (prm[b + 1] - prm[b])
+    t1 = prm[b + na] + tj * (prm[b + na + 1] - prm[b + na])
+    return t0 + ti * (t1 - t0) + extra
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -462,9 +630,11 @@ def _terminal_cost(mode, x, z, facing_h, sig, prm, poly_x, poly_z, poly_cum, fps
     away from the path's next stretch pays for the turn it still owes)."""
     if mode == 2:  # steer: the turn still owed towards the desired direction, at the graph's fastest turn rate
         return _turn_owed(facing_h, prm[3], prm[4], prm[5], prm[6], fps)
-    if mode == 1:  # goal: the distance summed over the frames still needed to get there (Dubins, at the pace)
-        ln = _dubins_to_point(x, z, facing_h, prm[1], prm[2], prm[6])
-        return ln * ln / (2.0 * max(prm[0], 0.1)) * fps
+    if mode == 1:  # goal: the distance summed over the time still needed to get there (turning ability, pace)
+        t_left = _time_lookup(x, z, facing_h, prm[1], prm[2], prm[0], prm, GOAL_TABLE_AT)
+        ln = max(prm[0], 0.1) * t_left
+        t_out = max(t_left - prm[4] / max(prm[0], 0.1), 0.0)  # frames still outside the reach radius
+        return (ln * ln / (2.0 * max(prm[0], 0.1)) + prm[6] * t_out) * fps
     if prm[5] <= 0.0:
         return 0.0
     v, t_ext = prm[0], prm[5]
@@ -553,8 +723,6 @@ def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, sa
                     lx, lz = wx, wz
                     if t < horizon:
                         fh = st_h[s] + facing
-                        if mode == 1:  # goal: the heading along the edge (its Dubins cost-to-go needs it)
-                            fh += dh[e] * (k - samp_ptr[e]) / frames[e]
                         fc, sig = _frame_cost(mode, wx, wz, arc, step, sig, t / fps, prm, poly_x, poly_z,
                                               poly_cum, fh)
                         cost += fc
@@ -562,6 +730,17 @@ def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, sa
                 evaluated += 1
                 if cost >= best_cost:
                     continue
+                nx_ = st_x[s] + c * dx[e] + sn * dz[e]
+                nz_ = st_z[s] - sn * dx[e] + c * dz[e]
+                if mode == 1 and prm[3] > 0.0:  # goal, outside the hold radius: a share of the detour the turn
+                    # there takes (the edge's end pose), for each of the edge's frames within the horizon
+                    dg = math.sqrt((nx_ - prm[1]) ** 2 + (nz_ - prm[2]) ** 2)
+                    if dg > prm[5]:
+                        lg = prm[0] * _time_lookup(nx_, nz_, st_h[s] + dh[e] + facing, prm[1], prm[2], prm[0],
+                                                   prm, GOAL_TABLE_AT)
+                        cost += prm[3] * max(lg - dg, 0.0) * (min(t, horizon) - t0)
+                        if cost >= best_cost:
+                            continue
                 nd = dst[e]
                 if t < horizon and pend_t[nd] == t:  # a walk to this node of this length is queued: keep the cheaper
                     ch = pend_s[nd]
@@ -575,8 +754,8 @@ def _beam_search(ptr, order, dst, kind, frames, dx, dz, dh, samp_ptr, samp_x, sa
                     n_st += 1
                     queued = False
                 st_node[ch] = nd
-                st_x[ch] = st_x[s] + c * dx[e] + sn * dz[e]
-                st_z[ch] = st_z[s] - sn * dx[e] + c * dz[e]
+                st_x[ch] = nx_
+                st_z[ch] = nz_
                 st_h[ch] = st_h[s] + dh[e]
                 st_arc[ch], st_sig[ch], st_lx[ch], st_lz[ch], st_cost[ch] = arc, sig, lx, lz, cost
                 st_since[ch] = 0 if kind[e] == 1 else st_since[s] + frames[e]
@@ -628,11 +807,12 @@ def _warm_up(tab: EdgeTables) -> None:
         return
     out = np.empty(3, np.int64)
     one = np.zeros(2)
-    for mode, prm in ((0, np.array([1.0, 0.0, 1.0, 1.0, 0.0, 0.0])), (1, np.array([1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 1.0])),
+    goal = np.array([1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 1.0, 1.0, 2.0, 2.0, 0.0, 0.0, 1.0, 1.0])  # + a 2 × 2 time table
+    for mode, prm in ((0, np.array([1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0])), (1, goal),
                       (2, np.array([1.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, tab.fps]))):
         BEAM_SEARCH(tab.ptr, tab.order, tab.dst, tab.kind, tab.frames, tab.dx, tab.dz, tab.dh, tab.samp_ptr,
-                     tab.samp_x, tab.samp_z, tab.seg_out, 0, 0.0, 0.0, 0.0, 0, 0, 2, tab.fps, 1, 0.0, mode, prm,
-                     one, one, np.array([0.0, 1.0]), out)
+                    tab.samp_x, tab.samp_z, tab.seg_out, 0, 0.0, 0.0, 0.0, 0, 0, 2, tab.fps, 1, 0.0, mode, prm,
+                    one, one, np.array([0.0, 1.0]), out)
 
 
 def rollout_xz(tab: EdgeTables, edges: np.ndarray, x: float, z: float, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -704,7 +884,10 @@ class Controller:
         self._root = None
         self._decisions = 0
         self._plans = 0
-        self._ms: list[float] = []
+        self._ms: list[float] = []  # wall-clock ms per decision
+        self._cpu_ms: list[float] = []  # this thread's CPU ms per decision (robust to a busy machine)
+        self._table_key = None
+        self._table = np.zeros(0)
         if mode == "path":
             self.set_path(_need(target, "path_xz", mode))
         elif mode == "goal":
@@ -724,9 +907,11 @@ class Controller:
         if p.shape[0] < 2:
             raise ValueError("path_xz has zero length")
         self._user_path = p
-        r = self.turn_radius_m if self.turn_radius_m is not None else self.tables().turn_radius_m
+        tab = self.tables() if self._graph is not None else None  # none: a synthesizer without a graph
+        r = self.turn_radius_m if self.turn_radius_m is not None else tab.turn_radius_m
         self._path = round_corners(p, r)
         self.mode, self._cum = "path", polyline_arclength(self._path)
+        self._tcum = pace_profile(self._path, self._cum, self._ability(tab), self.speed_m_s)
         self._s_track = 0.0
         self.reached = False
         self._new_target()
@@ -807,8 +992,10 @@ class Controller:
 
     def stats(self) -> dict:
         ms = np.asarray(self._ms) if self._ms else np.zeros(1)
+        cpu = np.asarray(self._cpu_ms) if self._cpu_ms else np.zeros(1)
         return {"decisions": self._decisions, "plans": self._plans, "planning_ms_mean": float(ms.mean()),
-                "planning_ms_max": float(ms.max())}
+                "planning_ms_max": float(ms.max()), "planning_cpu_ms_mean": float(cpu.mean()),
+                "planning_cpu_ms_p99": float(np.percentile(cpu, 99))}
 
     def tables(self, graph=None) -> EdgeTables:
         g = self._graph if graph is None else graph
@@ -823,6 +1010,12 @@ class Controller:
     # ---- the walker's call -----------------------------------------------------------------------------------
     def choose_edge(self, decision, allowed: np.ndarray) -> int:
         """The edge to take at `decision.node` (one of `allowed`), or −1 for the walker's random choice."""
+        c0 = time.thread_time()
+        e = self._choose_edge(decision, allowed)
+        self._cpu_ms.append((time.thread_time() - c0) * 1e3)
+        return e
+
+    def _choose_edge(self, decision, allowed: np.ndarray) -> int:
         t0 = time.perf_counter()
         self._decisions += 1
         if decision.graph is not self._graph:
@@ -898,23 +1091,51 @@ class Controller:
         e = int(self._plan[self._plan_pos])
         return e if np.any(allowed == e) else -1
 
+    def _ability(self, tab: EdgeTables | None) -> TurningAbility:
+        """The graph's turning ability; with `turn_radius_m` given (or no graph), one walking turn of that radius at
+        the pace."""
+        if self.turn_radius_m is None and tab is not None and tab.ability is not None:
+            return tab.ability
+        r = self.turn_radius_m if self.turn_radius_m is not None else (tab.turn_radius_m if tab is not None else 5.0)
+        v = max(self.speed_m_s, 0.5)
+        return TurningAbility(np.array([v]), np.array([v / max(r, 0.1)]), 0.0, float(r))
+
+    def _time_table(self, tab: EdgeTables) -> np.ndarray:
+        """[d_max, nd, na, table...]: the least time to any point within GOAL_TABLE's reach at this pace by the
+        graph's turning ability (time_table), computed once per graph and pace."""
+        key = (id(tab), self.speed_m_s, self.turn_radius_m)
+        if self._table_key != key:
+            d_max, nd, na = GOAL_TABLE
+            table = time_table(self.speed_m_s, self._ability(tab), d_max, nd, na,
+                               max_speed_m_s=1.15 * max(self.speed_m_s, 0.5))
+            self._table = np.concatenate([[d_max, nd, na], table])
+            self._table_key = key
+        return self._table
+
     def _replan(self, tab: EdgeTables, d) -> None:
         fps = tab.fps
         mode = _MODE_CODE[self.mode]
         horizon_s = self._horizon_s if self._horizon_s is not None else _HORIZON_S[self.mode]
-        beam = self.beam if self.beam is not None else (64 if self.mode == "goal" else 32)
-        commit_s = self._commit_s if self._commit_s is not None else (0.3 if self.mode == "path" else 0.0)
+        beam = self.beam if self.beam is not None else {"goal": GOAL_BEAM, "path": PATH_BEAM}.get(self.mode, 32)
+        if self.mode == "goal" and self._horizon_s is None and self.beam is None and \
+                math.hypot(d.x_m - self._goal[0], d.z_m - self._goal[1]) <= GOAL_HOLD_NEAR_M:
+            # near the goal: a longer look (6 s, beam 64) finds the loops and stands that stay there
+            horizon_s, beam = GOAL_HOLD_HORIZON_S, GOAL_HOLD_BEAM
+        commit_s = self._commit_s if self._commit_s is not None else (PATH_COMMIT_S if self.mode == "path" else 0.0)
         horizon = max(1, int(round(horizon_s * fps)))
         v = self.speed_m_s
-        omega = max(v, 0.5) / max(tab.turn_radius_m, 0.1)  # the fastest sustained turn, rad/s
+        ab = self._ability(tab)  # the fastest sustained turn (rad/s) the graph makes, on the spot or walking
+        omega = max([ab.in_place_rad_s, *ab.rate_rad_s.tolist()]) if ab.rate_rad_s.shape[0] or ab.in_place_rad_s \
+            else max(v, 0.5) / max(tab.turn_radius_m, 0.1)
         poly_x = poly_z = poly_cum = np.zeros(1)
         if self.mode == "path":
-            prm = np.array([v, self._s_track, float(self._cum[-1]), self.pace_weight,
-                            float(PATH_COSTS.index(self.path_cost)), self.lookahead_s])
+            t0 = float(np.interp(self._s_track, self._cum, self._tcum))
+            prm = np.concatenate([[v, self._s_track, float(self._cum[-1]), self.pace_weight,
+                                   float(PATH_COSTS.index(self.path_cost)), self.lookahead_s, t0], self._tcum])
             poly_x, poly_z, poly_cum = self._path[:, 0].copy(), self._path[:, 1].copy(), self._cum
         elif self.mode == "goal":  # the time-integrated distance to the goal (module docstring)
-            prm = np.array([v, self._goal[0], self._goal[1], GOAL_TURN_WEIGHT, self.reach_radius_m,
-                            2.0 * self.reach_radius_m, tab.turn_radius_m])
+            prm = np.concatenate([[v, self._goal[0], self._goal[1], GOAL_TURN_WEIGHT, self.reach_radius_m,
+                                   2.0 * self.reach_radius_m, GOAL_OUTSIDE_M], self._time_table(tab)])
         else:
             prm = np.array([v, d.x_m, d.z_m, self._dir[0], self._dir[1], self.heading_weight, omega, fps])
         out = np.empty(horizon + 1, np.int64)
@@ -965,11 +1186,12 @@ def _points(value, name: str) -> np.ndarray:
 def make_controller(mode: str, graph, **params) -> Controller:
     """A controller for `mode` on `graph`: "random" (no params), "path" (path_xz [P, 2] m), "goal" (goal_xz [2]),
     "steer" (direction_xz [2], speed_m_s). Optional: speed_m_s (pace, default 1.2 m/s), reach_radius_m (0.5 m),
-    horizon_s (path 3 s, goal 6 s, steer 1.5 s), commit_s (path 0.3 s; goal/steer 0: replan at every node with a
-    choice), beam (goal 64, else 32), min_transition_s (0.5 s: the walker's gap is lowered to it in path/goal/steer
-    mode; None keeps the walker's), pace_weight (2), heading_weight (2), path_cost ("nearest" | "arc" | "time"),
-    turn_radius_m (None: `turning_radius_m(graph.group)`), lookahead_s (path: a heading cost-to-go over this many
-    seconds; 0 off)."""
+    horizon_s (path 3 s, goal 4 s (6 s within 1.5 m of it), steer 1.5 s), commit_s (path 0.2 s; goal/steer 0:
+    replan at every node with a choice), beam (goal 128 (64 near it), path 64, steer 32), min_transition_s (0.5 s:
+    the walker's gap is lowered to it in path/goal/steer mode; None keeps the walker's), pace_weight (2),
+    heading_weight (2), path_cost ("nearest" | "arc" | "time"), turn_radius_m (None: the graph's turning ability,
+    `turning_ability(graph.group)`; a number: one walking turn of that radius at the pace), lookahead_s (path: a
+    heading cost-to-go over this many seconds; 0 off)."""
     return Controller(graph, mode, **params)
 
 
@@ -1043,6 +1265,46 @@ def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: 
     frames = WalkFrames(frames.root_pos_m[:end], frames.local_quat[:end], frames.world_pos_m[:end],
                         frames.blending[:end], frames.clip[:end], frames.frame[:end])
     return frames, walker, ctl, end
+
+
+def standing_or_walking_start(tab: EdgeTables, x: float = 0.0, z: float = 0.0, facing_h: float = 0.0,
+                              speed_m_s: float = DEFAULT_SPEED_M_S) -> tuple[int, float, float, float]:
+    """A start walking forward at `speed_m_s` (0: the node that best stands still) at (x, z) facing `facing_h`:
+    (node, x, z, root heading), as `start_pose`."""
+    d = np.array([math.sin(facing_h), math.cos(facing_h)])
+    node, _, _, h = start_pose(tab, np.array([[x, z], [x + d[0], z + d[1]]]), speed_m_s)
+    return node, float(x), float(z), h
+
+
+def follow_goal(graph, goal_xz, *, start: tuple[int, float, float, float] | None = None, seed: int = 0,
+                min_transition_s: float = 0.5, max_seconds: float | None = None, chunk: int = 4,
+                **controller_params):
+    """Walk `graph` to the floor point `goal_xz` from `start` (node, x, z, root heading; default: walking forward
+    at the pace from the origin facing +z). Stops when the root first comes within the reach radius, or after
+    `max_seconds` (default: the straight-line time at the pace + 10 s). Returns (frames, walker, controller, the
+    frame at which the goal was reached or None)."""
+    ctl = make_controller("goal", graph, goal_xz=goal_xz, min_transition_s=min_transition_s, **controller_params)
+    tab = ctl.tables()
+    node, x, z, h = start if start is not None else standing_or_walking_start(tab, speed_m_s=ctl.speed_m_s)
+    walker = Walker(graph, seed=seed, min_transition_s=min_transition_s)
+    walker.place(x, z, h, node=node)
+    walker.set_controller(ctl)
+    g = np.asarray(goal_xz, np.float64).reshape(2)
+    if max_seconds is None:
+        max_seconds = float(np.hypot(g[0] - x, g[1] - z)) / max(ctl.speed_m_s, 0.1) + 10.0
+    n_max = max(1, int(math.ceil(max_seconds * float(graph.group.fps))))
+    parts, n, reached = [], 0, None
+    while n < n_max and reached is None:
+        fr = walker.take(min(chunk, n_max - n))
+        parts.append(fr)
+        d = np.linalg.norm(fr.root_pos_m[:, [0, 2]] - g, axis=1)
+        hit = np.flatnonzero(d <= ctl.reach_radius_m)
+        if hit.shape[0]:
+            reached = n + int(hit[0])
+        n += len(fr)
+    frames = WalkFrames(*(np.concatenate(c) for c in zip(*[(p.root_pos_m, p.local_quat, p.world_pos_m, p.blending,
+                                                            p.clip, p.frame) for p in parts], strict=True)))
+    return frames, walker, ctl, reached
 
 
 LEFT_PATH_M = 2.0  # a walk more than this far off the path at some frame has left it (a warning, not a result)

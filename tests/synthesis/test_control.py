@@ -181,7 +181,9 @@ def test_beam_search_with_a_wide_beam_is_exhaustive_on_a_tiny_graph():
     assert graph.n_transitions >= 2
     tab = control.EdgeTables.from_graph(graph)
     path = np.array([[0.0, 0.0], [1.0, 0.5], [2.0, -0.5]])
-    prm = np.array([1.5, 0.0, float(control.polyline_arclength(path)[-1]), 2.0, 0.0, 0.0])
+    cum = control.polyline_arclength(path)
+    # path mode's parameters; the reference time along the path (pace_profile) at a constant 1.5 m/s
+    prm = np.concatenate([[1.5, 0.0, float(cum[-1]), 2.0, 0.0, 0.0, 0.0], cum / 1.5])
     horizon = 24
     for node in range(min(graph.n_nodes, 4)):
         ref = _brute_force_cost(tab, node, 0.1, -0.1, 0.3, 5, 3, horizon, prm, path)
@@ -347,8 +349,7 @@ def test_steering_turns_the_walk_to_the_desired_direction(builtin_graph):
 
 
 def test_goal_is_approached(builtin_graph, games105_db):
-    """A goal ahead-and-aside on the built-in clips (they turn on ~3.5 m circles: a goal behind takes a ~20 s loop),
-    and goals behind on games105 (~1.5 m turns)."""
+    """A goal ahead-and-aside on the built-in clips, and goals behind on games105 (~1.5 m turns)."""
     from mgcore.synthesis.walk import root_heading
 
     group, db = games105_db
@@ -479,6 +480,69 @@ def test_controllers_on_an_empty_graph_defer_to_the_clip(games105_db):
     w = Walker(g, seed=0)
     w.set_controller(c)
     assert len(w.take(50)) == 50 and c.route_xz().shape == (0, 2) and c.stats()["decisions"] == 0
+
+
+def test_turning_ability_of_the_builtin_set_turns_on_the_spot_and_sharply(builtin_graph):
+    """Issue 25: the built-in clips turn on the spot (~2 rad/s) and walk tight corners (radius under 0.5 m at
+    0.5-0.9 m/s), where they used to turn on 3 m circles at most."""
+    group, _ = builtin_graph
+    ab = control.turning_ability(group)
+    assert ab.in_place_rad_s > 1.2
+    slow = (ab.speed_m_s > 0.4) & (ab.speed_m_s < 1.0)
+    assert slow.any() and (ab.speed_m_s[slow] / ab.rate_rad_s[slow]).min() < 0.5
+    assert ab.corner_radius_m < 0.5
+    # a goal straight behind: turning on the spot (or on a tight walking circle) beats a 3 m loop
+    t_behind = control.time_to_points(np.array([0.0]), np.array([-4.0]), 1.2, ab)[0]
+    assert t_behind <= 4.0 / 1.2 + 4.0
+    one_radius = control.TurningAbility(np.array([1.2]), np.array([0.4]), 0.0, 3.0)
+    assert control.time_to_points(np.array([0.0]), np.array([-4.0]), 1.2, one_radius)[0] > t_behind + 3.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(gx=st.floats(-8.0, 8.0), gz=st.floats(-8.0, 8.0), r=st.floats(0.2, 3.0))
+def test_turn_then_straight_length_matches_the_sampled_route(gx, gz, r):
+    """The vectorised turn-then-straight parts (the goal cost's table) give the length of dubins_path_xz's route."""
+    if min(np.hypot(gx - r, gz), np.hypot(gx + r, gz)) < r + 0.05:
+        return  # inside (or on) a turning circle: the route takes another way round
+    phi, st_m = control._dubins_parts_np(np.array([gx]), np.array([gz]), r)
+    route = control.dubins_path_xz(0.0, 0.0, 0.0, [gx, gz], r, step_m=0.01)
+    length = np.linalg.norm(np.diff(route, axis=0), axis=1).sum()
+    assert r * phi[0] + st_m[0] == pytest.approx(length, rel=2e-3, abs=2e-3)
+
+
+@settings(max_examples=25, deadline=None)
+@given(turn=st.floats(20.0, 160.0), leg=st.floats(1.0, 6.0))
+def test_pace_profile_keeps_the_pace_on_straights_and_slows_for_corners(turn, leg):
+    """The reference time along a rounded corner: never faster than the pace, and slower through a sharp corner
+    that the graph can only make slowly (a shallow one is spread over the straights beside it)."""
+    ab = control.TurningAbility(np.array([0.6, 1.2]), np.array([2.0, 0.4]), 2.0, 0.3)
+    h = np.radians(turn)
+    path = control.round_corners(np.array([[0.0, 0.0], [0.0, leg], [leg * np.sin(h), leg + leg * np.cos(h)]]), 0.3)
+    cum = control.polyline_arclength(path)
+    tcum = control.pace_profile(path, cum, ab, 1.2)
+    speed = np.diff(cum) / np.diff(tcum)
+    assert np.all(speed <= 1.2 + 1e-9) and tcum[-1] >= cum[-1] / 1.2 - 1e-9
+    assert np.all(np.diff(tcum) > 0)
+    # a sharp corner on a 0.3 m radius is too tight at 1.2 m/s (0.4 rad/s): slow to 0.6 on its arc (a 60-100° arc
+    # has one or two points, so that the slowest stretch, between them and the straights, averages up to 0.76)
+    if turn >= 100.0:
+        assert speed.min() <= 0.6 + 1e-6
+    elif turn >= 60.0:
+        assert speed.min() <= 0.8
+
+
+def test_goal_straight_behind_is_reached_in_time_on_the_builtin_set(builtin_graph):
+    """Issue 25's goal target on the built-in clips, from walking forward at 1.2 m/s: goals 2, 4 and 8 m straight
+    behind (and 3 m at 135°) reached within 0.5 m in (distance / 1.2 m/s + 4 s), turning on the spot or sharply."""
+    _, graph = builtin_graph
+    tab = control.EdgeTables.from_graph(graph)
+    start = control.standing_or_walking_start(tab, speed_m_s=1.2)
+    for goal in ([0.0, -2.0], [0.0, -4.0], [0.0, -8.0], [3.0 * np.sin(2.36), 3.0 * np.cos(2.36)]):
+        d = float(np.hypot(*goal))
+        budget = d / 1.2 + 4.0
+        frames, _, ctl, hit = control.follow_goal(graph, goal, start=start, max_seconds=budget + 1.0)
+        assert hit is not None and hit / 30.0 <= budget, (goal, None if hit is None else hit / 30.0, budget)
+        assert ctl.stats()["planning_cpu_ms_mean"] < 30.0  # generous here; bench/control.py measures the target
 
 
 def test_beam_search_machine_code_equals_numbas_jit(builtin_graph, monkeypatch):
