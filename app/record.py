@@ -376,128 +376,131 @@ def record(opts: RecordOptions, log=print) -> dict:
         io.display_framebuffer_scale = (ui_scale, ui_scale)
         io.delta_time = 1.0 / opts.fps
         ui = ImGuiRenderer(ctx)
-    camera = OrbitCamera()
-    camera.snap_to(session.camera_focus())
-    outputs = contextlib.ExitStack()
-    tmp_out, tmp_mp4 = _open_outputs(outputs, opts.out, opts.mp4)
     try:
-        sink = _FrameSink(tmp_out, tmp_mp4, opts.size, opts.fps, n_frames, names=(opts.out, opts.mp4))
-    except BaseException:
-        outputs.__exit__(*sys.exc_info())
-        raise
+        camera = OrbitCamera()
+        camera.snap_to(session.camera_focus())
+        outputs = contextlib.ExitStack()
+        tmp_out, tmp_mp4 = _open_outputs(outputs, opts.out, opts.mp4)
+        try:
+            sink = _FrameSink(tmp_out, tmp_mp4, opts.size, opts.fps, n_frames, names=(opts.out, opts.mp4))
+        except BaseException:
+            outputs.__exit__(*sys.exc_info())
+            raise
 
-    actions = sorted(opts.script, key=lambda a: a.get("frame", round(a.get("time_s", 0) * opts.fps)))
-    script_log, graph_changes, live_avg, shown_walk_frame = [], [], [], []
-    trajectory, path_error = [], []   # the shown root's [x, z] (m) and the path error (m, path mode) per frame
-    render_ms, walk_ms = [], []
-    stats_version = state.graph_stats_version
-    graph_changes.append({"frame": 0, "params": _params(state), "stats": state.graph_stats})
-    transitions: list[dict] = []
-    log_id, n_logged = None, 0   # the walker's transition log (a scripted restart brings a new one)
-    a = 0
-    t_start = time.perf_counter()
-    try:
-        for i in range(n_frames):
-            applied = []
-            while a < len(actions) and actions[a].get("frame", round(actions[a].get("time_s", 0) * opts.fps)) <= i:
-                apply_action(state, actions[a])
-                applied.append({"frame": i, "action": actions[a]})
-                a += 1
-            t0 = time.perf_counter()
-            session.update(0.0 if i == 0 else 1.0 / opts.fps)
-            walk_ms.append((time.perf_counter() - t0) * 1e3)
-            for entry in applied:   # the effect, as the UI shows it after this frame's update
-                script_log.append({**entry, "graph_stats_after": state.graph_stats,
-                                   "params_after": _params(state), "paused": state.paused, "speed": state.speed})
-            if state.graph_stats_version != stats_version:
-                stats_version = state.graph_stats_version
-                graph_changes.append({"frame": i, "params": _params(state), "stats": state.graph_stats})
-            log = session.walker.transitions
-            if id(log) != log_id:
-                log_id, n_logged = id(log), 0
-            # The first recorded frame that shows the transition's blend (footskate cleanup makes the walk, and
-            # its log, run up to ~0.8 s ahead of the frames shown).
-            while n_logged < len(log) and log[n_logged].frame <= session.frame_index:
-                d = log[n_logged].to_dict()
-                d["walk_frame"] = d.pop("frame")
-                transitions.append({**d, "record_frame": i})
-                n_logged += 1
-            camera.update_follow(session.camera_focus(), 1.0 / opts.fps)
-            if i == 0 and ui is not None:
-                _lay_out_panels(state, session, (w / ui_scale, h / ui_scale))
-            t1 = time.perf_counter()
-            draw_frame(fbo, opts.size, scene, camera, session, state, ui,
-                       (w / ui_scale, h / ui_scale) if ui is not None else None, sync=True)
-            rgb = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
-            t2 = time.perf_counter()
-            sink.write(i, rgb)
-            render_ms.append((t2 - t1) * 1e3)
-            live_avg.append(state.avg_distance)
-            shown_walk_frame.append(session.frame_index)
-            trajectory.append(session.root_m[[0, 2]].tolist())
-            path_error.append(state.path_error_m)
-            gl_error = ctx.error
-            if gl_error != "GL_NO_ERROR":
-                raise RecordError(f"OpenGL error at frame {i}: {gl_error}")
-        quality = session.quality.measure(None)   # the whole walk shown (since the last restart)
-    except BaseException:   # an error or Ctrl-C: the temp outputs are removed, the old ones stay
+        actions = sorted(opts.script, key=lambda a: a.get("frame", round(a.get("time_s", 0) * opts.fps)))
+        script_log, graph_changes, live_avg, shown_walk_frame = [], [], [], []
+        trajectory, path_error = [], []   # the shown root's [x, z] (m) and the path error (m, path mode) per frame
+        render_ms, walk_ms = [], []
+        stats_version = state.graph_stats_version
+        graph_changes.append({"frame": 0, "params": _params(state), "stats": state.graph_stats})
+        transitions: list[dict] = []
+        log_id, n_logged = None, 0   # the walker's transition log (a scripted restart brings a new one)
+        a = 0
+        t_start = time.perf_counter()
+        try:
+            for i in range(n_frames):
+                applied = []
+                while a < len(actions) and actions[a].get("frame", round(actions[a].get("time_s", 0) * opts.fps)) <= i:
+                    apply_action(state, actions[a])
+                    applied.append({"frame": i, "action": actions[a]})
+                    a += 1
+                t0 = time.perf_counter()
+                session.update(0.0 if i == 0 else 1.0 / opts.fps)
+                walk_ms.append((time.perf_counter() - t0) * 1e3)
+                for entry in applied:   # the effect, as the UI shows it after this frame's update
+                    script_log.append({**entry, "graph_stats_after": state.graph_stats,
+                                       "params_after": _params(state), "paused": state.paused, "speed": state.speed})
+                if state.graph_stats_version != stats_version:
+                    stats_version = state.graph_stats_version
+                    graph_changes.append({"frame": i, "params": _params(state), "stats": state.graph_stats})
+                log = session.walker.transitions
+                if id(log) != log_id:
+                    log_id, n_logged = id(log), 0
+                # The first recorded frame that shows the transition's blend (footskate cleanup makes the walk, and
+                # its log, run up to ~0.8 s ahead of the frames shown).
+                while n_logged < len(log) and log[n_logged].frame <= session.frame_index:
+                    d = log[n_logged].to_dict()
+                    d["walk_frame"] = d.pop("frame")
+                    transitions.append({**d, "record_frame": i})
+                    n_logged += 1
+                camera.update_follow(session.camera_focus(), 1.0 / opts.fps)
+                if i == 0 and ui is not None:
+                    _lay_out_panels(state, session, (w / ui_scale, h / ui_scale))
+                t1 = time.perf_counter()
+                draw_frame(fbo, opts.size, scene, camera, session, state, ui,
+                           (w / ui_scale, h / ui_scale) if ui is not None else None, sync=True)
+                rgb = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
+                t2 = time.perf_counter()
+                sink.write(i, rgb)
+                render_ms.append((t2 - t1) * 1e3)
+                live_avg.append(state.avg_distance)
+                shown_walk_frame.append(session.frame_index)
+                trajectory.append(session.root_m[[0, 2]].tolist())
+                path_error.append(state.path_error_m)
+                gl_error = ctx.error
+                if gl_error != "GL_NO_ERROR":
+                    raise RecordError(f"OpenGL error at frame {i}: {gl_error}")
+            quality = session.quality.measure(None)   # the whole walk shown (since the last restart)
+        except BaseException:   # an error or Ctrl-C: the temp outputs are removed, the old ones stay
+            session.close()
+            sink.abort()
+            outputs.__exit__(*sys.exc_info())
+            raise
         session.close()
-        sink.abort()
-        outputs.__exit__(*sys.exc_info())
-        raise
-    session.close()
-    try:
-        sink.close()
-    except BaseException:
-        outputs.__exit__(*sys.exc_info())
-        raise
-    encode_ms = sink.encode_ms
-    total_s = time.perf_counter() - t_start
-    g = data.group
-    start = graph_changes[0]["params"]
-    result = {
-        "dataset": {"folder": str(opts.folder), "group": int(g.id), "clips": list(g.clip_names),
-                    "frames": int(g.n_frames), "fps": motion_fps, "unit_scale_m": [float(s) for s in g.scale_to_m],
-                    "body_mass_kg": float(data.body.total_mass_kg),
-                    "load_errors": [str(e) for e in data.result.errors]},
-        "parameters": {"seconds": opts.seconds, "seed": opts.seed, **start, "size": list(opts.size), "fps": opts.fps,
-                       "ui": opts.ui, "mp4": str(opts.mp4) if opts.mp4 else None, "script": opts.script_path,
-                       "window": int(data.db.window), "figure": opts.figure, "blend_tint": opts.blend_tint},
-        "frames": n_frames,
-        "graph_stats": graph_changes[0]["stats"],
-        "graph_changes": graph_changes,
-        "final_graph_stats": state.graph_stats,
-        "script": script_log,
-        "transitions": transitions,
-        "avg_transition_distance": live_avg,
-        "walk_frame": shown_walk_frame,
-        "trajectory": trajectory,
-        "quality": quality,
-        "control": {"mode": state.control_mode, "goal_xz": state.goal_xz, "path_xz": state.path_xz,
-                    "steer_xz": state.steer_xz if state.control_mode == "steer" else None,
-                    "reached": state.control_reached,
-                    "path_error_m": path_error if any(np.isfinite(e) for e in path_error) else None,
-                    "min_transition_s": state.min_transition_s, "cleanup": state.cleanup,
-                    "method": state.method, "momentum_weight": state.momentum_weight,
-                    "message": state.control_message},
-        "timings": {
-            "render_ms": [round(v, 3) for v in render_ms],
-            "encode_ms": [round(v, 3) for v in encode_ms],
-            "walk_ms": [round(v, 3) for v in walk_ms],
-            "mean_render_ms": float(np.mean(render_ms)), "mean_encode_ms": float(np.mean(encode_ms)),
-            "mean_walk_ms": float(np.mean(walk_ms)), "total_s": total_s,
-            "render_fps": 1e3 / max(float(np.mean(render_ms)), 1e-9), "renderer": ctx.info["GL_RENDERER"],
-        },
-    }
-    _commit(outputs, tmp_out / "session.json", result, opts.out)
-    scene.release()
-    if ui is not None:
-        ui.release()
-        from imgui_bundle import imgui, implot
+        try:
+            sink.close()
+        except BaseException:
+            outputs.__exit__(*sys.exc_info())
+            raise
+        encode_ms = sink.encode_ms
+        total_s = time.perf_counter() - t_start
+        g = data.group
+        start = graph_changes[0]["params"]
+        result = {
+            "dataset": {"folder": str(opts.folder), "group": int(g.id), "clips": list(g.clip_names),
+                        "frames": int(g.n_frames), "fps": motion_fps, "unit_scale_m": [float(s) for s in g.scale_to_m],
+                        "body_mass_kg": float(data.body.total_mass_kg),
+                        "load_errors": [str(e) for e in data.result.errors]},
+            "parameters": {"seconds": opts.seconds, "seed": opts.seed, **start, "size": list(opts.size),
+                           "fps": opts.fps, "ui": opts.ui, "mp4": str(opts.mp4) if opts.mp4 else None,
+                           "script": opts.script_path,
+                           "window": int(data.db.window), "figure": opts.figure, "blend_tint": opts.blend_tint},
+            "frames": n_frames,
+            "graph_stats": graph_changes[0]["stats"],
+            "graph_changes": graph_changes,
+            "final_graph_stats": state.graph_stats,
+            "script": script_log,
+            "transitions": transitions,
+            "avg_transition_distance": live_avg,
+            "walk_frame": shown_walk_frame,
+            "trajectory": trajectory,
+            "quality": quality,
+            "control": {"mode": state.control_mode, "goal_xz": state.goal_xz, "path_xz": state.path_xz,
+                        "steer_xz": state.steer_xz if state.control_mode == "steer" else None,
+                        "reached": state.control_reached,
+                        "path_error_m": path_error if any(np.isfinite(e) for e in path_error) else None,
+                        "min_transition_s": state.min_transition_s, "cleanup": state.cleanup,
+                        "method": state.method, "momentum_weight": state.momentum_weight,
+                        "message": state.control_message},
+            "timings": {
+                "render_ms": [round(v, 3) for v in render_ms],
+                "encode_ms": [round(v, 3) for v in encode_ms],
+                "walk_ms": [round(v, 3) for v in walk_ms],
+                "mean_render_ms": float(np.mean(render_ms)), "mean_encode_ms": float(np.mean(encode_ms)),
+                "mean_walk_ms": float(np.mean(walk_ms)), "total_s": total_s,
+                "render_fps": 1e3 / max(float(np.mean(render_ms)), 1e-9), "renderer": ctx.info["GL_RENDERER"],
+            },
+        }
+        _commit(outputs, tmp_out / "session.json", result, opts.out)
+    finally:   # also after an error: an in-process caller (tests, notebooks) keeps no GL or ImGui state of ours
+        scene.release()
+        if ui is not None:
+            ui.release()
+            from imgui_bundle import imgui, implot
 
-        implot.destroy_context()
-        imgui.destroy_context()
-    ctx.release()
+            implot.destroy_context()
+            imgui.destroy_context()
+        ctx.release()
     return result
 
 
