@@ -38,14 +38,15 @@ def different_pixels(a: np.ndarray, b: np.ndarray) -> float:
 
 def test_every_readme_image_has_a_caption_command():
     figs = figures.readme_figures()
-    assert {f.image.name for f in figs} == {"default-scene.png", "path-following.png"}
+    assert {f.image.name for f in figs} == {"default-scene.png", "path-following.png", "zigzag-followed.png",
+                                            "goal-behind.png"}
     for f in figs:
         assert f.image.is_file() and f.argv[0] == "record" and "--out" in f.argv
         script = f.argv[f.argv.index("--script") + 1] if "--script" in f.argv else None
         assert script is None or (ROOT / script).is_file(), f"{script}: the caption's script must be a file"
 
 
-@pytest.mark.parametrize("name", ["default-scene.png", "path-following.png"])
+@pytest.mark.parametrize("name", ["default-scene.png", "path-following.png", "zigzag-followed.png", "goal-behind.png"])
 def test_readme_image_matches_a_fresh_render_of_its_caption(name, tmp_path, monkeypatch):
     import imageio.v3 as iio
     from gl_helpers import require_egl
