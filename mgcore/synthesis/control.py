@@ -1234,10 +1234,17 @@ def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: 
     walker = Walker(graph, seed=seed, min_transition_s=min_transition_s)
     walker.place(x, z, h, node=node)
     walker.set_controller(ctl)
-    fps = float(graph.group.fps)
+    frames, end = walk_path(walker, ctl, path_xz, float(graph.group.fps), max_seconds, chunk)
+    return frames, walker, ctl, end
+
+
+def walk_path(synth, ctl, path_xz: np.ndarray, fps: float, max_seconds: float | None, chunk: int = 4):
+    """Run a synthesizer (the walker or the matcher) under its path controller `ctl` until the end is reached or the
+    time budget is spent (`max_seconds`; default 3 × the time at the pace + 10 s, capped like a given one), and cut
+    the frames at the closest approach to the path's last point. Returns (WalkFrames, end index)."""
     length = ctl.path_length_m
     need_s = length / max(ctl.speed_m_s, 0.1)
-    if max_seconds is None:  # the default budget is capped like a given one (3 × the time at the pace, + 10 s)
+    if max_seconds is None:
         if need_s > validate.SECONDS_MAX:
             raise validate.ValidationError(
                 f"the path is {length:.4g} m long: at {ctl.speed_m_s:g} m/s it needs about {need_s:.4g} s, more "
@@ -1246,11 +1253,10 @@ def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: 
     else:
         max_seconds = validate.check_seconds(max_seconds, "max_seconds")
     n_max = max(1, int(math.ceil(max_seconds * fps)))
-    parts = []
-    n = 0
+    parts, n = [], 0
     near_from = None  # first frame after which the root may be finishing (progress within 1.5 m of the end)
     while n < n_max and not ctl.reached:
-        fr = walker.take(min(chunk, n_max - n))
+        fr = synth.take(min(chunk, n_max - n))
         parts.append(fr)
         if near_from is None and ctl.progress_m >= length - 1.5:
             near_from = n
@@ -1260,11 +1266,10 @@ def follow_path(graph, path_xz: np.ndarray, *, seed: int = 0, min_transition_s: 
     if near_from is None:  # never came close: keep the whole walk
         end = len(frames)
     else:
-        d_end = np.linalg.norm(frames.root_pos_m[near_from:, [0, 2]] - path_xz[-1], axis=1)
+        d_end = np.linalg.norm(frames.root_pos_m[near_from:, [0, 2]] - np.asarray(path_xz)[-1], axis=1)
         end = near_from + int(np.argmin(d_end)) + 1
-    frames = WalkFrames(frames.root_pos_m[:end], frames.local_quat[:end], frames.world_pos_m[:end],
-                        frames.blending[:end], frames.clip[:end], frames.frame[:end])
-    return frames, walker, ctl, end
+    return WalkFrames(frames.root_pos_m[:end], frames.local_quat[:end], frames.world_pos_m[:end],
+                      frames.blending[:end], frames.clip[:end], frames.frame[:end]), end
 
 
 def standing_or_walking_start(tab: EdgeTables, x: float = 0.0, z: float = 0.0, facing_h: float = 0.0,

@@ -584,7 +584,7 @@ def follow_path(group, path_xz: np.ndarray, *, seed: int = 0, speed_m_s: float |
                 **controller_params):
     """Match along `path_xz` `[P, 2]`: the matcher counterpart of mgcore.synthesis.control.follow_path (same
     controller, the same stop at the closest approach to the end). Returns (frames, matcher, controller, end)."""
-    from mgcore.synthesis.control import make_controller, turning_radius_m
+    from mgcore.synthesis.control import make_controller, turning_radius_m, walk_path
 
     params = dict(controller_params)
     if speed_m_s is not None:
@@ -596,25 +596,5 @@ def follow_path(group, path_xz: np.ndarray, *, seed: int = 0, speed_m_s: float |
     m.place(float(path_xz[0][0]), float(path_xz[0][1]), float(np.arctan2(d[0], d[1])) - m._facing,
             frame=m.start_frame(ctl.speed_m_s))
     m.set_controller(ctl)
-    length = ctl.path_length_m
-    if max_seconds is None:
-        max_seconds = 3.0 * length / max(ctl.speed_m_s, 0.1) + 10.0
-    n_max = max(1, int(math.ceil(max_seconds * float(group.fps))))
-    parts, n, near_from = [], 0, None
-    while n < n_max and not ctl.reached:
-        fr = m.take(min(chunk, n_max - n))
-        parts.append(fr)
-        if near_from is None and ctl.progress_m >= length - 1.5:
-            near_from = n
-        n += len(fr)
-    cols = list(zip(*[(p.root_pos_m, p.local_quat, p.world_pos_m, p.blending, p.clip, p.frame) for p in parts],
-                    strict=True))
-    frames = WalkFrames(*(np.concatenate(c) for c in cols))
-    if near_from is None:
-        end = len(frames)
-    else:
-        d_end = np.linalg.norm(frames.root_pos_m[near_from:, [0, 2]] - path_xz[-1], axis=1)
-        end = near_from + int(np.argmin(d_end)) + 1
-    frames = WalkFrames(frames.root_pos_m[:end], frames.local_quat[:end], frames.world_pos_m[:end],
-                        frames.blending[:end], frames.clip[:end], frames.frame[:end])
+    frames, end = walk_path(m, ctl, path_xz, float(group.fps), max_seconds, chunk)
     return frames, m, ctl, end
