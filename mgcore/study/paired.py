@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from mgcore.study.levels import holm  # one Holm step-down for the whole study
+
 ALPHA = 0.05
 POWER = 0.8
 DELTA = 0.10
@@ -64,19 +66,6 @@ def paired(arm, base, alpha: float = ALPHA, power: float = POWER) -> Paired:
         p = 0.0 if md != 0 else 1.0
     return Paired(n=n, base_mean=float(b.mean()), arm_mean=float(a.mean()), diff=md, ci_lo=md - t2 * se,
                   ci_hi=md + t2 * se, ci90_lo=md - t1 * se, ci90_hi=md + t1 * se, p=p, mde=(t2 + tp) * se)
-
-
-def holm(pvalues) -> np.ndarray:
-    """Holm's step-down adjusted p-values (same order as given)."""
-    p = np.asarray(pvalues, np.float64)
-    order = np.argsort(p)
-    m = p.shape[0]
-    adj = np.empty(m)
-    running = 0.0
-    for rank, i in enumerate(order):
-        running = max(running, min(1.0, (m - rank) * p[i]))
-        adj[i] = running
-    return adj
 
 
 def verdict(c: Paired, p_adjusted: float, alpha: float = ALPHA, delta: float = DELTA) -> str:
