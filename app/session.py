@@ -156,7 +156,6 @@ class WalkSession:
         self.builder = GraphBuilder(data, threaded=threaded)
         self.graph = None
         self.walker = None
-        self._features: dict = {}   # matching: feature databases by momentum weight, built once each
         self._fill_data_state()
         self._build_now()
         self.control = ControlDriver(state)
@@ -245,15 +244,12 @@ class WalkSession:
     def _new_matcher(self):
         """A motion matcher (mgcore.synthesis.matching) on the group, starting where the character stands (after the
         first walk): its features for this momentum weight are built once per session."""
-        from mgcore.synthesis.features import FeatureWeights, build_features
+        from mgcore.synthesis.features import FeatureWeights
         from mgcore.synthesis.matching import Matcher, MatchOptions
 
         s = self.state
         opts = MatchOptions(weights=FeatureWeights(momentum=float(s.momentum_weight)))
-        db = self._features.get(opts.weights)
-        if db is None:   # (a dragged slider asks for many weights: keep the last few)
-            db = build_features(self.group, self.data.momentum, opts.weights)
-            self._features = {**dict(list(self._features.items())[-2:]), opts.weights: db}
+        db = self.data.pipeline.features(self.group, opts.weights)
         m = Matcher(self.group, seed=s.seed, momentum=self.data.momentum, options=opts, features=db,
                     cleanup=s.cleanup)
         if self.walker is not None and getattr(self, "_n_emitted", 0):   # go on from where the character is

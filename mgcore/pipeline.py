@@ -28,6 +28,18 @@ from mgcore.base.validate import ValidationError
 
 PairsProgress = Callable[[int, int], None]   # (pairs done, pairs total) of a database build
 GRAPHS_KEPT = 16   # graphs kept per pipeline, newest used first (a viewer's slider asks for many)
+FEATURES_KEPT = 3  # matching feature databases kept per pipeline (one per momentum weight)
+
+
+def _kept(kept: OrderedDict, key, make: Callable, limit: int):
+    """`kept[key]`, made by `make()` on a miss; only the `limit` most recently used entries stay."""
+    value = kept.get(key)
+    if value is None:
+        value = kept[key] = make()
+        while len(kept) > limit:
+            kept.popitem(last=False)
+    kept.move_to_end(key)
+    return value
 
 
 @dataclass(frozen=True)
@@ -130,6 +142,7 @@ class Pipeline:
         self._momenta: dict[int, object] = {}
         self._databases: dict[int, object] = {}
         self._graphs: OrderedDict[tuple, object] = OrderedDict()
+        self._features: OrderedDict[tuple, object] = OrderedDict()
         self.cache_hits: dict[int, bool] = {}   # group id → its database came from the cache
 
     # -- motion -------------------------------------------------------------------------------------------------
@@ -290,19 +303,23 @@ class Pipeline:
             check_thresholds(mode, pc, lin, ang, grf, torque)
         except ValueError as exc:
             raise ValidationError(str(exc)) from None
-        key = (int(group.id), mode, pc, lin, ang, grf, torque)
-        graph = self._graphs.get(key)
-        if graph is None:
+
+        def make():
             db = self.database(group, **db_kwargs)
             try:
-                graph = build_graph(db, group, mode, pc, lin, ang, grf, torque)
+                return build_graph(db, group, mode, pc, lin, ang, grf, torque)
             except ValueError as exc:
                 raise ValidationError(str(exc)) from None
-            self._graphs[key] = graph
-            while len(self._graphs) > GRAPHS_KEPT:
-                self._graphs.popitem(last=False)
-        self._graphs.move_to_end(key)
-        return graph
+
+        return _kept(self._graphs, (int(group.id), mode, pc, lin, ang, grf, torque), make, GRAPHS_KEPT)
+
+    def features(self, group, weights):
+        """The motion-matching feature database of `group` for `weights` (mgcore.synthesis.features.FeatureWeights),
+        kept for the last FEATURES_KEPT weights asked for (a viewer's momentum-weight slider asks for many)."""
+        from mgcore.synthesis.features import build_features
+
+        return _kept(self._features, (int(group.id), weights),
+                     lambda: build_features(group, self.momentum(group), weights), FEATURES_KEPT)
 
     def walker(self, graph, seed: int = 0, **walker_kwargs):
         """A mgcore.synthesis.walk.Walker on `graph` (`walker_kwargs`: policy, min_transition_s, cleanup, ...)."""

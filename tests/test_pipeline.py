@@ -125,3 +125,16 @@ def test_the_filter_is_a_pipeline_option_and_part_of_the_cache_key(tmp_path):
     g_on, g_off = on.group(), off.group()
     assert g_on.load_options["filter_hz"] == 6.0 and g_off.filtered_pos_m is None
     assert not (on.momentum(g_on).linear == off.momentum(g_off).linear).all()
+
+
+def test_matching_features_are_kept_per_weight_and_bounded():
+    from mgcore.synthesis.features import FeatureWeights
+
+    pipe = mgcore.open(None, use_cache=False)
+    group = pipe.group()
+    first = pipe.features(group, FeatureWeights(momentum=0.25))
+    assert pipe.features(group, FeatureWeights(momentum=0.25)) is first
+    for w in (0.5, 1.0, 2.0):
+        pipe.features(group, FeatureWeights(momentum=w))
+    assert len(pipe._features) == pipeline.FEATURES_KEPT
+    assert pipe.features(group, FeatureWeights(momentum=0.25)) is not first   # the oldest was let go, and is rebuilt
